@@ -1,0 +1,66 @@
+"""The reciprocal inhibition oscillator (RIO) of section 4, as plain Python.
+
+q = f(s)(M tanh(q) + H y), u = G tanh(q), f(s) = 2 w_o s/(s + w_o)^2, M = -mu [[0,1],[1,0]],
+H = h (1, -1)^T, G = g (1, -1). Each component of f(s) is realised as the two-state system
+    p' = w_o q,   q' = -w_o p - 2 w_o q + 2 w_o w,
+so the oscillator has the four states (p1, q1, p2, q2). Scalar code: faster than numpy for 4 states.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class RioParameters:
+    f_o: float = 12.0  # Hz, intrinsic frequency (w_o = 2 pi f_o)
+    mu: float = 1.2  # synaptic strength
+    g: float = 1e-5  # N*m, output gain: |u| <= 2 g
+    h: float = 1e3  # 1/rad, sensory feedback gain (sign: positive or negative feedback)
+    q1_start: float = 0.1
+    q2_start: float = -0.1
+
+    def problems(self) -> list[str]:
+        found = [f"{name} must be finite, got {value!r}" for name, value in vars(self).items()
+                 if not math.isfinite(value)]
+        if math.isfinite(self.f_o) and self.f_o <= 0:
+            found.append(f"f_o must be > 0 Hz, got {self.f_o!r}")
+        if math.isfinite(self.mu) and self.mu < 0:
+            found.append(f"mu must be >= 0, got {self.mu!r}")
+        return found
+
+    @property
+    def omega_o(self) -> float:
+        return 2 * math.pi * self.f_o
+
+    def initial_state(self) -> tuple[float, float, float, float]:
+        return (0.0, self.q1_start, 0.0, self.q2_start)
+
+
+def rio_rhs(state, y: float, p: RioParameters):
+    """d/dt (p1, q1, p2, q2) for sensory input y."""
+    p1, q1, p2, q2 = state
+    w_o = p.omega_o
+    w1 = -p.mu * math.tanh(q2) + p.h * y
+    w2 = -p.mu * math.tanh(q1) - p.h * y
+    return (w_o * q1, w_o * (2 * w1 - p1 - 2 * q1), w_o * q2, w_o * (2 * w2 - p2 - 2 * q2))
+
+
+def rio_output(state, p: RioParameters) -> float:
+    """Torque u = G tanh(q) (N*m)."""
+    return p.g * (math.tanh(state[1]) - math.tanh(state[3]))
+
+
+def rio_advance(state, y: float, h: float, p: RioParameters):
+    """RK4 over one communication step h with y held; substeps <= min(1 ms, 0.1/w_o)."""
+    steps = max(1, math.ceil(h / min(1e-3, 0.1 / p.omega_o) - 1e-9))
+    dt = h / steps
+    x = tuple(state)
+    for _ in range(steps):
+        k1 = rio_rhs(x, y, p)
+        k2 = rio_rhs([a + 0.5 * dt * b for a, b in zip(x, k1)], y, p)
+        k3 = rio_rhs([a + 0.5 * dt * b for a, b in zip(x, k2)], y, p)
+        k4 = rio_rhs([a + dt * b for a, b in zip(x, k3)], y, p)
+        x = tuple(a + dt / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4))
+    return x

@@ -1,0 +1,43 @@
+"""The `orchestrator` command line. Each subcommand lives in its own module of this package,
+which provides `add_arguments(parser)` and `main(args) -> int`."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import OrchestratorError, UserError
+
+# subcommand -> (module, one-line help)
+COMMANDS = {
+    "build": ("orchestrator.build", "build blocks/ into fmus/ (skips what is up to date)"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="orchestrator", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, (module_name, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text)
+        p.set_defaults(module_name=module_name)
+        module = importlib.import_module(module_name)
+        getattr(module, f"add_{name}_arguments")(p)
+    args = parser.parse_args(argv)
+    module = importlib.import_module(args.module_name)
+    try:
+        return int(getattr(module, f"{args.command}_main")(args) or 0)
+    except UserError as exc:
+        for line in exc.problems:
+            print(f"error: {line}", file=sys.stderr)
+        return 2
+    except OrchestratorError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

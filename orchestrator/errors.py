@@ -1,0 +1,41 @@
+"""Every error the orchestrator raises on purpose (python-control style: ValueError/RuntimeError).
+
+A UserError is the user's to fix (bad scenario, bad value, missing file): the command line prints
+its message, one line per problem, and exits with code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+
+class OrchestratorError(Exception):
+    """Base class of the orchestrator's own errors."""
+
+
+class UserError(OrchestratorError, ValueError):
+    """Bad input; `problems` holds one line per problem (file, line, key, what, suggestion)."""
+
+    def __init__(self, problems: str | list[str]):
+        self.problems = [problems] if isinstance(problems, str) else list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+class ScenarioError(UserError):
+    """A scenario or sweep file that does not validate."""
+
+
+class BuildError(OrchestratorError, RuntimeError):
+    """Building blocks/ into FMUs failed."""
+
+
+class FmiError(OrchestratorError, RuntimeError):
+    """An FMI call returned an error status (or raised inside the FMU)."""
+
+    def __init__(self, function: str, status: str, instance: str, time: float | None, detail: str = ""):
+        self.function, self.status, self.instance, self.time = function, status, instance, time
+        at = "" if time is None else f" at t = {time:.6g} s"
+        extra = f": {detail}" if detail else ""
+        super().__init__(f"{instance}: {function} returned {status}{at}{extra}")
+
+
+class SimulationStopped(OrchestratorError, RuntimeError):
+    """The run stopped early (Discard, Error, non-finite output); the rows so far are kept."""
