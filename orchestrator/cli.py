@@ -1,5 +1,5 @@
-"""The `orchestrator` command line. Each subcommand lives in its own module of this package,
-which provides `add_arguments(parser)` and `main(args) -> int`."""
+"""The `orchestrator` command line. Each subcommand NAME lives in a module of this package that
+provides `add_NAME_arguments(parser)` and `NAME_main(args) -> int` (exit code)."""
 
 from __future__ import annotations
 
