@@ -213,18 +213,16 @@ class LinkChain:
         Returns an AveragedSwim with v_x, the phasors theta_hat and phi_hat and the iterations.
         """
         Q = self.thrust_matrix(omega)
-        vx = 0.0
-        for iteration in range(1, max_iter + 1):
+        vx, iterations, converged = 0.0, 0, False
+        while not converged:
+            if iterations == max_iter:
+                raise ArithmeticError(f"averaging fixed point did not converge at {omega / (2 * np.pi):.3g} Hz")
             th = self.phasor(omega, vx, amplitude)
             new = (th.conj() @ Q @ th).real / (2 * self.sum_ct + (th.conj() @ (self.c_o * th)).real)
-            if abs(new - vx) <= tol * max(abs(new), 1e-12):
-                vx = new
-                break
-            vx = new
-        else:
-            raise ArithmeticError(f"averaging fixed point did not converge at {omega / (2 * np.pi):.3g} Hz")
+            converged = abs(new - vx) <= tol * max(abs(new), 1e-12)
+            vx, iterations = new, iterations + 1
         th = self.phasor(omega, vx, amplitude)
-        return AveragedSwim(omega, vx, th, self.C @ th, iteration)
+        return AveragedSwim(omega, vx, th, self.C @ th, iterations)
 
 
 @dataclass(frozen=True)
