@@ -1,0 +1,68 @@
+"""The paper's claims as checkable rows, and the report that holds them against this toolkit."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Claim:
+    where: str  # "Fig. 5"
+    quantity: str
+    paper: str  # the paper's value, as the paper states it
+    here: str  # what was computed here
+    tolerance: str
+    passed: bool
+    source: str = ""  # how "here" was computed: averaging, co-simulation, plain model ...
+
+
+def _fmt(value: float, digits: int = 4) -> str:
+    if isinstance(value, float) and not math.isfinite(value):
+        return "n/a"
+    return f"{value:.{digits}g}"
+
+
+def near(where: str, quantity: str, paper: float, here: float, *, rel: float | None = None,
+         abs_tol: float | None = None, unit: str = "", source: str = "") -> Claim:
+    """here within rel (fraction) or abs_tol of the paper's value."""
+    tol = abs_tol if abs_tol is not None else abs(paper) * rel
+    passed = math.isfinite(here) and abs(here - paper) <= tol
+    tolerance = f"±{_fmt(abs_tol)} {unit}".strip() if abs_tol is not None else f"±{rel * 100:g} %"
+    return Claim(where, quantity, f"{_fmt(paper)} {unit}".strip(), f"{_fmt(here)} {unit}".strip(), tolerance,
+                 passed, source)
+
+
+def between(where: str, quantity: str, paper: str, here: float, lo: float, hi: float, unit: str = "",
+            source: str = "") -> Claim:
+    passed = math.isfinite(here) and lo <= here <= hi
+    return Claim(where, quantity, paper, f"{_fmt(here)} {unit}".strip(), f"[{_fmt(lo)}, {_fmt(hi)}] {unit}".strip(),
+                 passed, source)
+
+
+def holds(where: str, quantity: str, paper: str, here: str, passed: bool, tolerance: str = "–",
+          source: str = "") -> Claim:
+    return Claim(where, quantity, paper, here, tolerance, bool(passed), source)
+
+
+def render_report(claims: Iterable[Claim], wall_time_s: float, title: str, notes: list[str] | None = None) -> str:
+    claims = list(claims)
+    passed = sum(c.passed for c in claims)
+    lines = [f"# {title}", "",
+             f"{passed} of {len(claims)} claims pass. Total wall time: {wall_time_s:.1f} s.", "",
+             "| where | quantity | paper | here | tolerance | how | result |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for c in claims:
+        lines.append(f"| {c.where} | {c.quantity} | {c.paper} | {c.here} | {c.tolerance} | {c.source} | "
+                     f"{'pass' if c.passed else '**FAIL**'} |")
+    if notes:
+        lines += ["", *notes]
+    return "\n".join(lines) + "\n"
+
+
+def write_report(text: str, path: Path) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
