@@ -12,6 +12,7 @@ from .errors import OrchestratorError, UserError
 # subcommand -> (module, one-line help)
 COMMANDS = {
     "build": ("orchestrator.build", "build blocks/ into fmus/ (skips what is up to date)"),
+    "reproduce": ("orchestrator.cmd_reproduce", "reproduce the paper: figures and DIR/report.md"),
 }
 
 
