@@ -1,0 +1,180 @@
+"""How much the orchestrator costs on top of bare FMI calls, and the fig2 run against solve_ivp.
+
+Prints, all measured in this one run:
+  1. us per FMU-step of `orchestrator.master.run` against a bare fmpy loop (fmpy's FMU2Slave
+     setReal/doStep/getReal, results into a preallocated array) over the same FMUs and the same
+     Gauss–Seidel exchange: two test integrators in a loop, and the fig2 pair Sine -> Swimmer.
+     Per-step cost is the slope between a short and a long run, so set-up cancels. Target <= 1.1.
+  2. Wall time of the fig2 co-simulation (10 s, 1 ms) against scipy's solve_ivp (RK45, rtol 1e-6)
+     of `LinkChain().rhs` over the same 10 s, and how close each mean v_x (last 5 s) is to a tight
+     reference (rtol 1e-10). Target <= 3.
+
+Run: .venv/bin/python benchmarks/master_overhead.py
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract
+from fmpy.fmi2 import FMU2Slave
+from scipy.integrate import solve_ivp
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from blocks.chain_dynamics import LinkChain  # noqa: E402
+from orchestrator.fmi import read_model_info  # noqa: E402
+from orchestrator.master import run  # noqa: E402
+from orchestrator.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
+from tests.fixtures.test_fmus import build_test_fmus  # noqa: E402
+
+FIG2 = ROOT / "scenarios" / "fig2_sine_2hz.toml"
+REPEATS = 3  # best of
+
+
+def best(function) -> float:
+    times = []
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def per_step(function, short: int, long: int) -> float:
+    """Seconds per communication step: slope between a short and a long run."""
+    return (best(lambda: function(long)) - best(lambda: function(short))) / (long - short)
+
+
+def with_steps(scenario: Scenario, n: int) -> Scenario:
+    exp = scenario.experiment
+    return dataclasses.replace(scenario, experiment=dataclasses.replace(exp, stop=exp.start + n * exp.step))
+
+
+def bare_fmpy_loop(scenario: Scenario, n: int) -> np.ndarray:
+    """The loop one writes by hand with fmpy: instantiate, initialize, then per step and per FMU
+    (dependency order) setReal(inputs) / doStep / getReal(outputs) into a preallocated array."""
+    exp = scenario.experiment
+    slaves, dirs = {}, []
+    try:
+        for name, component in scenario.components.items():
+            model = read_model_info(component.fmu)
+            dirs.append(extract(str(component.fmu)))
+            slave = FMU2Slave(guid=model.guid, unzipDirectory=dirs[-1], modelIdentifier=model.model_identifier,
+                              instanceName=name)
+            slave.instantiate()
+            slave.setupExperiment(startTime=exp.start, stopTime=exp.stop)
+            for pname, value in component.parameters.items():
+                var = model.variables[pname]
+                setter = {"Real": slave.setReal, "Integer": slave.setInteger, "Boolean": slave.setBoolean}[var.type]
+                setter([var.value_reference], [value])
+            slave.enterInitializationMode()
+            slave.exitInitializationMode()
+            outputs = [model.variables[v].value_reference for v in model.with_causality("output")]
+            slaves[name] = (slave, outputs, model)
+        # per FMU: (input vr, source FMU, index of the source output in its getReal list)
+        feeds = {name: [(model.variables[c.input].value_reference, c.source,
+                         slaves[c.source][2].with_causality("output").index(c.output))
+                        for c in scenario.connections if c.target == name]
+                 for name, (_, _, model) in slaves.items()}
+        latest = {name: slave.getReal(outputs) for name, (slave, outputs, _) in slaves.items()}
+        width = sum(len(outputs) for _, outputs, _ in slaves.values())
+        rows = np.empty((n + 1, width))
+        h, t0 = exp.step, exp.start
+        for k in range(n):
+            t = t0 + k * h
+            column = 0
+            for name, (slave, outputs, _) in slaves.items():
+                for vr, source, index in feeds[name]:
+                    slave.setReal([vr], [latest[source][index]])
+                slave.doStep(t, h)
+                latest[name] = values = slave.getReal(outputs)
+                rows[k + 1, column:column + len(values)] = values
+                column += len(values)
+        return rows
+    finally:
+        for slave, *_ in slaves.values():
+            slave.terminate()
+            slave.freeInstance()
+        import shutil
+
+        for d in dirs:
+            shutil.rmtree(d, ignore_errors=True)
+
+
+def compare_overhead(label: str, scenario: Scenario, short: int, long: int) -> float:
+    n_fmus = len(scenario.components)
+    orchestrator = per_step(lambda n: run(with_steps(scenario, n)), short, long) / n_fmus
+    bare = per_step(lambda n: bare_fmpy_loop(scenario, n), short, long) / n_fmus
+    print(f"{label:28s} orchestrator {orchestrator * 1e6:6.2f} us/FMU-step   bare fmpy {bare * 1e6:6.2f}   "
+          f"ratio {orchestrator / bare:.3f}  (target <= 1.1)")
+    return orchestrator / bare
+
+
+def integrator_pair() -> Scenario:
+    fmu = build_test_fmus()["OrchTestIntegrator"]
+    text = f"""connections = ["b.y -> a.u", "a.y -> b.u"]
+[components.a]
+fmu = "{fmu}"
+parameters = {{ y_start = 1.0 }}
+[components.b]
+fmu = "{fmu}"
+parameters = {{ k = -1.0 }}
+[experiment]
+stop = 1.0
+step = 0.0001
+"""
+    return parse_scenario(text, ROOT / "benchmarks" / "integrator_pair.toml")
+
+
+def fig2_against_solve_ivp(scenario: Scenario) -> float:
+    amplitude = scenario.components["source"].parameters.get("amplitude", 3e-5)
+    omega = 2 * math.pi * scenario.components["source"].parameters.get("f", 2.0)
+    chain = LinkChain()
+    stop = scenario.experiment.stop
+
+    def monolithic(rtol: float):
+        return solve_ivp(lambda t, x: chain.rhs(x, amplitude * math.sin(omega * t)), (0.0, stop),
+                         chain.rest_state(), method="RK45", rtol=rtol, atol=rtol * 1e-3, dense_output=True)
+
+    def mean_vx(solution) -> float:
+        t = np.linspace(stop - 5.0, stop, 5001)
+        return float(solution.sol(t)[2 * chain.n].mean())
+
+    reference = mean_vx(monolithic(1e-10))
+    ivp_time = best(lambda: monolithic(1e-6))
+    cosim_time = best(lambda: run(scenario))
+    result = run(scenario)
+    cosim_vx = float(result["plant.vx"][result.time >= stop - 5.0].mean())
+    ivp_vx = mean_vx(monolithic(1e-6))
+    print(f"fig2 10 s: co-simulation {cosim_time:.3f} s, solve_ivp RK45 rtol 1e-6 {ivp_time:.3f} s, "
+          f"ratio {cosim_time / ivp_time:.2f} (target <= 3)")
+    print(f"  mean v_x last 5 s: reference {reference:.6f}, co-simulation {cosim_vx:.6f} "
+          f"({abs(cosim_vx / reference - 1):.1e} rel.), solve_ivp {ivp_vx:.6f} "
+          f"({abs(ivp_vx / reference - 1):.1e} rel.)")
+    return cosim_time / ivp_time
+
+
+def main() -> None:
+    compare_overhead("integrator pair (test FMUs)", integrator_pair(), 2_000, 40_000)
+    try:
+        from orchestrator.build import ensure_fresh
+    except ImportError:
+        ensure_fresh = None
+    if ensure_fresh is not None:
+        from orchestrator.scenario import fmu_paths
+
+        ensure_fresh(fmu_paths(FIG2))
+    fig2 = load_scenario(FIG2)
+    compare_overhead("fig2 Sine -> Swimmer", fig2, 500, 5_000)
+    fig2_against_solve_ivp(fig2)
+
+
+if __name__ == "__main__":
+    main()
