@@ -30,13 +30,16 @@ from .errors import BuildError, UserError
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 BUILD_OPTIONS = ("--handle-state", "--serialize-state", "--no-external-tool")
-RECIPE = "1"  # change when the archive normalisation below changes: every FMU becomes stale
+RECIPE = "2"  # change when the archive normalisation below changes: every FMU becomes stale
 REQUIREMENTS = "requirements.txt"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold
 # pythonfmu's binary finds the slave class with this pattern (PySlaveInstance.cpp, findClassName)
 SLAVE_DECLARATION = re.compile(r"^class (\w+)\(\s*Fmi2Slave\s*\)\s*:", re.MULTILINE)
 GUID_ATTRIBUTE = re.compile(rb'guid="[^"]*"')
 DATE_ATTRIBUTE = re.compile(rb' generationDateAndTime="[^"]*"')
+# pythonfmu omits `dependencies`, which FMI 2.0 reads as "depends on every input" (so any feedback
+# loop would be algebraic); every block here computes its outputs from its state alone
+OUTPUT_UNKNOWN = re.compile(rb'(<Unknown index="\d+")\s*/>')
 
 
 @dataclass(frozen=True)
@@ -176,6 +179,7 @@ def _normalise(raw: Path, target: Path, guid: str) -> None:
             if name == "modelDescription.xml":
                 data, found = GUID_ATTRIBUTE.subn(f'guid="{guid}"'.encode(), data, count=1)
                 data = DATE_ATTRIBUTE.sub(b"", data, count=1)
+                data = OUTPUT_UNKNOWN.sub(rb'\1 dependencies=""/>', data)
                 if not found:
                     raise BuildError(f"{raw.name}: modelDescription.xml has no guid attribute")
             info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
