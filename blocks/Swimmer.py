@@ -27,6 +27,7 @@ REAL_PARAMETERS = {
     "cN": ("c_N", _NOMINAL.c_N, "normal drag coefficient [1]"),
     "vn_bar": ("vn_bar", _NOMINAL.vn_bar, "RMS normal velocity of the links in the fluid model [m/s]"),
 }
+PARAMETER_NAMES = (*REAL_PARAMETERS, "water")
 OUTPUTS = (  # in the order _publish sets them
     ("phi1", "joint-1 angle theta1 - theta2 [rad]"),
     ("phi2", "joint-2 angle theta2 - theta3 [rad]"),
@@ -113,15 +114,17 @@ class Swimmer(Fmi2Slave):
     # Whole state: parameters, the state vector (copied: the master may keep it), input and outputs.
     def _get_fmu_state(self):
         state = None if self._state is None else self._state.copy()
-        return (self._params, state, self.u, tuple(getattr(self, name) for name, _ in OUTPUTS))
+        parameters = tuple(getattr(self, name) for name in PARAMETER_NAMES)
+        return (parameters, self._params, state, self.u, tuple(getattr(self, name) for name, _ in OUTPUTS))
 
     def _set_fmu_state(self, saved):
-        params, state, self.u, outputs = saved
-        if params is not None and params != self._params:
-            self._build(params)  # a state serialized by another instance
-            for name, (field, _, _) in REAL_PARAMETERS.items():
-                setattr(self, name, getattr(params, field) if field else params.masses[int(name[1]) - 1])
-            self.water = params.water
+        parameters, params, state, self.u, outputs = saved
+        for name, value in zip(PARAMETER_NAMES, parameters, strict=True):
+            setattr(self, name, value)
+        if params is None:  # saved before initialization
+            self._params = self._chain = self._advance = None
+        elif params != self._params:  # saved by another instance (deserialized)
+            self._build(params)
         self._state = None if state is None else state.copy()
         for (name, _), value in zip(OUTPUTS, outputs, strict=True):
             setattr(self, name, value)
