@@ -12,7 +12,10 @@ from .errors import OrchestratorError, UserError
 # subcommand -> (module, one-line help)
 COMMANDS = {
     "build": ("orchestrator.build", "build blocks/ into fmus/ (skips what is up to date)"),
+    "validate": ("orchestrator.cmd_run", "check a scenario file and report every problem, without running"),
+    "run": ("orchestrator.cmd_run", "run a scenario: DIR/result.csv and DIR/result.png"),
     "reproduce": ("orchestrator.cmd_reproduce", "reproduce the paper: figures and DIR/report.md"),
+    "export": ("orchestrator.cmd_export", "write a scenario as an SSP 1.0 archive for other FMI tools"),
 }
 
 
