@@ -87,6 +87,10 @@ class Scenario:
 def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
     """Read and validate a scenario file; ScenarioError lists every problem."""
     path = Path(path)
+    from .ssp import is_ssp, read_ssp  # an SSP archive or folder describes a scenario too
+
+    if is_ssp(path):
+        return read_ssp(path, overrides)
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
@@ -104,7 +108,7 @@ def fmu_paths(path: str | Path) -> list[Path]:
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError):
+    except (OSError, ValueError):  # ValueError: TOML syntax, or not text at all (an .ssp archive)
         return []
     components = data.get("components")
     if not isinstance(components, dict):
@@ -265,8 +269,7 @@ class _Validator:
             self.problem(key, f"{component} has no parameter or input '{name}'{hint}", line)
             return False, None
         if var.causality not in SETTABLE or var.variability == "constant":
-            what = "a constant" if var.variability == "constant" else f"an {var.causality}" \
-                if var.causality[0] in "aeiou" else f"a {var.causality}"
+            what = "a constant" if var.variability == "constant" else with_article(var.causality)
             self.problem(key, f"{component}.{name} is {what}; only parameters and inputs can be set", line)
             return False, None
         problem, typed = typed_value(var.type, value)
@@ -375,7 +378,7 @@ class _Validator:
             return False
         if var.causality != role:
             direction = "start at an output" if role == "output" else "end at an input"
-            self.problems.append(f"{self._line(line)}: {prefix}: {component}.{name} is a {var.causality}; "
+            self.problems.append(f"{self._line(line)}: {prefix}: {component}.{name} is {with_article(var.causality)}; "
                                  f"a connection must {direction}")
             return False
         if var.type != "Real":
@@ -444,6 +447,10 @@ class _Validator:
             self.problem("record.variables", f"{component} has no variable '{name}'{hint}", line)
         elif var.type != "Real":
             self.problem("record.variables", f"{dotted} is {var.type}; only Real variables are recorded", line)
+
+
+def with_article(word: str) -> str:
+    return f"an {word}" if word[0] in "aeiou" else f"a {word}"
 
 
 def typed_value(fmi_type: str, value: Any) -> tuple[str | None, Any]:
