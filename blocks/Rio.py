@@ -23,6 +23,7 @@ DESCRIPTIONS = {
 
 class Rio(Fmi2Slave):
     description = "Reciprocal inhibition oscillator: q = f(s)(M tanh(q) + H u), y = G tanh(q)"
+    direct_feedthrough = {}  # y comes from the oscillator state only (written by orchestrator.build)
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
 
     def __init__(self, **kwargs):

@@ -44,6 +44,7 @@ OUTPUTS = (  # in the order _publish sets them
 
 class Swimmer(Fmi2Slave):
     description = "3-link undulatory swimmer of eq. (1), actuated at joint 1, in water or dry"
+    direct_feedthrough = {}  # every output is a function of the state (written by orchestrator.build)
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
 
     def __init__(self, **kwargs):

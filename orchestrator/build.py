@@ -23,6 +23,7 @@ import uuid
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree
 
 import pythonfmu
 
@@ -30,7 +31,7 @@ from .errors import BuildError, UserError
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 BUILD_OPTIONS = ("--handle-state", "--serialize-state", "--no-external-tool")
-RECIPE = "2"  # change when the archive normalisation below changes: every FMU becomes stale
+RECIPE = "3"  # change when the archive normalisation below changes: every FMU becomes stale
 REQUIREMENTS = "requirements.txt"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold
 # pythonfmu's binary finds the slave class with this pattern (PySlaveInstance.cpp, findClassName)
@@ -38,8 +39,9 @@ SLAVE_DECLARATION = re.compile(r"^class (\w+)\(\s*Fmi2Slave\s*\)\s*:", re.MULTIL
 GUID_ATTRIBUTE = re.compile(rb'guid="[^"]*"')
 DATE_ATTRIBUTE = re.compile(rb' generationDateAndTime="[^"]*"')
 # pythonfmu omits `dependencies`, which FMI 2.0 reads as "depends on every input" (so any feedback
-# loop would be algebraic); every block here computes its outputs from its state alone
-OUTPUT_UNKNOWN = re.compile(rb'(<Unknown index="\d+")\s*/>')
+# loop would be algebraic); a block that declares `direct_feedthrough` gets its outputs' dependencies
+OUTPUT_UNKNOWN = re.compile(rb'(<Unknown index="(\d+)")\s*/>')
+FEEDTHROUGH_ATTRIBUTE = "direct_feedthrough"
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,9 @@ class Block:
     name: str  # the Fmi2Slave class: modelIdentifier and FMU file name
     script: Path
     bundled: tuple[Path, ...]  # sibling modules it imports, then requirements.txt if present
+    # the class's `direct_feedthrough = {output: (inputs it depends on directly), ...}` (unlisted
+    # outputs depend on no input); None if not declared: then every output depends on every input
+    feedthrough: tuple[tuple[str, tuple[str, ...]], ...] | None = None
 
     @property
     def guid(self) -> str:
@@ -74,8 +79,8 @@ def _parse(path: Path) -> ast.Module:
         raise BuildError(f"{path}:{exc.lineno}: syntax error: {exc.msg}") from None
 
 
-def _slave_class(path: Path, tree: ast.Module) -> str | None:
-    """Name of the Fmi2Slave subclass the script declares, None if it declares none."""
+def _slave_class(path: Path, tree: ast.Module) -> ast.ClassDef | None:
+    """The Fmi2Slave subclass the script declares, None if it declares none."""
     classes = [node for node in tree.body if isinstance(node, ast.ClassDef)
                and any((base.id if isinstance(base, ast.Name) else getattr(base, "attr", None)) == "Fmi2Slave"
                        for base in node.bases)]
@@ -87,7 +92,20 @@ def _slave_class(path: Path, tree: ast.Module) -> str | None:
     if declared != [classes[0].name]:
         raise BuildError(f"{path}:{classes[0].lineno}: declare the block as `class {classes[0].name}(Fmi2Slave):`"
                          " (pythonfmu finds the class by that pattern)")
-    return classes[0].name
+    return classes[0]
+
+
+def _declared_feedthrough(path: Path, cls: ast.ClassDef):
+    """The class's direct_feedthrough literal as sorted tuples; None if the class has none."""
+    for node in cls.body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == FEEDTHROUGH_ATTRIBUTE for t in node.targets):
+            try:
+                value = ast.literal_eval(node.value)
+                return tuple(sorted((str(out), tuple(map(str, ins))) for out, ins in value.items()))
+            except (ValueError, TypeError, AttributeError):
+                raise BuildError(f"{path}:{node.lineno}: {FEEDTHROUGH_ATTRIBUTE} must be a literal"
+                                 " {output: (input, ...)}") from None
+    return None
 
 
 def _sibling_imports(path: Path, tree: ast.Module) -> list[Path]:
@@ -139,9 +157,9 @@ def find_blocks(blocks_dir: Path) -> list[Block]:
     blocks = []
     for script in sorted(blocks_dir.glob("*.py")):
         tree = _parse(script)
-        name = _slave_class(script, tree)
-        if name is not None:
-            blocks.append(Block(name, script, _bundle(script, tree)))
+        cls = _slave_class(script, tree)
+        if cls is not None:
+            blocks.append(Block(cls.name, script, _bundle(script, tree), _declared_feedthrough(script, cls)))
     if not blocks:
         raise BuildError(f"{blocks_dir}: no block (a script declaring `class Name(Fmi2Slave):`)")
     return blocks
@@ -171,15 +189,37 @@ def _run_pythonfmu(block: Block, dest: Path) -> Path:
     return raw
 
 
-def _normalise(raw: Path, target: Path, guid: str) -> None:
-    """Rewrite pythonfmu's archive: our GUID, no timestamp, sorted entries, fixed dates and modes."""
+def _declare_dependencies(xml: bytes, block: Block) -> bytes:
+    """Give every output's <Unknown> the `dependencies` the block declares."""
+    variables = list(ElementTree.fromstring(xml).iter("ScalarVariable"))
+    index = {v.get("name"): i for i, v in enumerate(variables, start=1)}
+    causality = {v.get("name"): v.get("causality") for v in variables}
+    declared = dict(block.feedthrough)
+    for output, inputs in declared.items():
+        wrong = [n for n in inputs if causality.get(n) != "input"]
+        if causality.get(output) != "output" or wrong:
+            what = f"{output!r} is not an output" if causality.get(output) != "output" else f"{wrong} not inputs"
+            raise BuildError(f"{block.script}: {FEEDTHROUGH_ATTRIBUTE}: {what}")
+
+    def dependencies(match: re.Match) -> bytes:
+        output = variables[int(match.group(2)) - 1].get("name")
+        indices = " ".join(str(index[name]) for name in declared.get(output, ()))
+        return match.group(1) + f' dependencies="{indices}"/>'.encode()
+
+    return OUTPUT_UNKNOWN.sub(dependencies, xml)
+
+
+def _normalise(raw: Path, target: Path, block: Block) -> None:
+    """Rewrite pythonfmu's archive: our GUID, no timestamp, declared dependencies, sorted entries,
+    fixed dates and modes."""
     with zipfile.ZipFile(raw) as source, zipfile.ZipFile(target, "w") as out:
         for name in sorted(source.namelist()):
             data = source.read(name)
             if name == "modelDescription.xml":
-                data, found = GUID_ATTRIBUTE.subn(f'guid="{guid}"'.encode(), data, count=1)
+                data, found = GUID_ATTRIBUTE.subn(f'guid="{block.guid}"'.encode(), data, count=1)
                 data = DATE_ATTRIBUTE.sub(b"", data, count=1)
-                data = OUTPUT_UNKNOWN.sub(rb'\1 dependencies=""/>', data)
+                if block.feedthrough is not None:
+                    data = _declare_dependencies(data, block)
                 if not found:
                     raise BuildError(f"{raw.name}: modelDescription.xml has no guid attribute")
             info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
@@ -200,7 +240,7 @@ def build_block(block: Block, out_dir: Path, force: bool = False) -> BuildOutcom
         raw_dir, staged = work / "pythonfmu", work / target.name
         raw_dir.mkdir()
         try:
-            _normalise(_run_pythonfmu(block, raw_dir), staged, guid)
+            _normalise(_run_pythonfmu(block, raw_dir), staged, block)
         except (OSError, zipfile.BadZipFile) as exc:
             raise BuildError(f"{block.script}: cannot write {target.name}: {exc}") from None
         os.replace(staged, target)  # atomic: a concurrent reader sees the old or the new FMU

@@ -21,6 +21,8 @@ from gain_math import scaled
 
 
 class BuildTestGain(Fmi2Slave):
+    direct_feedthrough = {"y": ("u",)}
+
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.u = 0.0
@@ -91,6 +93,22 @@ def test_helpers_are_followed_transitively_and_no_block_is_known_by_name(tmp_pat
     with zipfile.ZipFile(outcome.path) as fmu:
         assert {"resources/gain_math.py", "resources/gain_constants.py"} <= set(fmu.namelist())
         assert "resources/gain_unused.py" not in fmu.namelist()
+
+
+def test_declared_direct_feedthrough_becomes_the_outputs_dependencies(tmp_path):
+    blocks = write_gain_project(tmp_path)
+    (with_declaration,) = build_blocks(blocks, tmp_path / "a")
+    script = blocks / "BuildTestGain.py"
+    script.write_text(script.read_text().replace('    direct_feedthrough = {"y": ("u",)}\n', ""))
+    (without,) = build_blocks(blocks, tmp_path / "b")
+    unknown = re.compile(r"<Outputs>\s*(<Unknown [^>]*>)")
+    with zipfile.ZipFile(with_declaration.path) as fmu:  # u is variable 1, y is variable 2
+        assert unknown.search(fmu.read("modelDescription.xml").decode())[1] == '<Unknown index="2" dependencies="1"/>'
+    with zipfile.ZipFile(without.path) as fmu:  # FMI default: depends on every input
+        assert unknown.search(fmu.read("modelDescription.xml").decode())[1] == '<Unknown index="2"/>'
+    script.write_text(GAIN_BLOCK.replace('("u",)', '("z",)'))
+    with pytest.raises(BuildError, match=r"direct_feedthrough: \['z'\] not inputs"):
+        build_blocks(blocks, tmp_path / "c")
 
 
 def test_a_touched_source_rebuilds_only_the_fmus_that_bundle_it(project_copy, tmp_path):

@@ -334,6 +334,8 @@ def test_model_description_passes_fmpy_validation_and_declares_state_support(bui
         assert re.search(r"\[[^\]]+\]", v.description or ""), f"{v.name}: no [unit] in its description"
         if v.causality == "output":
             assert v.initial == "exact", v.name
+    # outputs come from the state alone: feedback loops through these blocks are not algebraic
+    assert all(unknown.dependencies == [] for unknown in md.outputs)
 
 
 @pytest.mark.parametrize("name", BLOCKS)
