@@ -126,7 +126,7 @@ def parse_cli_value(text: str) -> Any:
 
 
 def suggestion(word: str, candidates, prefix: str = "") -> str:
-    match = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.6)
+    match = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.5)
     return f" (did you mean {prefix}{match[0]}?)" if match else ""
 
 
@@ -159,23 +159,26 @@ class _Lines:
                 return i + 1
         return None
 
-    def value(self, fragment: str) -> int | None:
-        return next((i + 1 for i, line in enumerate(self.lines) if fragment in line), None)
+    def value(self, fragment: str, occurrence: int = 0) -> int | None:
+        """The line of the `occurrence`-th (from 0) appearance of fragment."""
+        found = [i + 1 for i, line in enumerate(self.lines) if fragment in line]
+        return found[min(occurrence, len(found) - 1)] if found else None
 
 
 class _Validator:
     def __init__(self, text: str, path: Path, overrides: dict[str, Any]):
         self.text, self.path, self.overrides = text, path, overrides
         self.where = _Lines(text)
-        self.problems: list[str] = []
+        self.problems: list[tuple[int, str]] = []  # (line or 0, message): reported in line order
         self.warnings: list[str] = []
+        self.unreadable: set[str] = set()  # components whose FMU could not be read: not reported twice
 
     # ---- reporting ----------------------------------------------------------------------
     def _line(self, line: int | None) -> str:
         return f"{self.path}:{line}" if line else f"{self.path}"
 
     def problem(self, key: str, message: str, line: int | None = None) -> None:
-        self.problems.append(f"{self._line(line)}: {key}: {message}")
+        self.problems.append((line or 0, f"{self._line(line)}: {key}: {message}"))
 
     def warning(self, key: str, message: str, line: int | None = None) -> None:
         self.warnings.append(f"{self._line(line)}: {key}: {message}")
@@ -208,7 +211,7 @@ class _Validator:
             self.unconnected_inputs(components, connections)
             self.feedthrough_loops(components, connections)
         if self.problems:
-            raise ScenarioError(self.problems)
+            raise ScenarioError([message for _, message in sorted(self.problems, key=lambda p: p[0])])
         return Scenario(self.path.resolve(), description, components, connections, experiment, record, interval,
                         self.warnings, self.text, self.overrides)
 
@@ -229,6 +232,8 @@ class _Validator:
                 continue
             self.unknown_keys(body, COMPONENT_KEYS, key)
             model = self.model(key, body.get("fmu"))
+            if model is None:
+                self.unreadable.add(name)
             parameters = body.get("parameters", {})
             if not isinstance(parameters, dict):
                 self.problem(f"{key}.parameters", "must be a table of name = value", self.where.key(key, "parameters"))
@@ -283,6 +288,8 @@ class _Validator:
         component, _, name = dotted.partition(".")
         if not name:
             self.problem(key, "expected instance.name=value")
+            return
+        if component in self.unreadable:
             return
         if component not in components:
             self.problem(key, f"no component '{component}'{suggestion(component, components)}")
@@ -346,9 +353,11 @@ class _Validator:
         if not isinstance(items, list):
             self.problem("connections", 'must be a list of strings like "a.y -> b.u"', line)
             return []
-        found, fed = [], {}
+        found, fed, seen = [], {}, {}
         for item in items:
-            where = self.where.value(f'"{item}"') if isinstance(item, str) else line
+            if isinstance(item, str):
+                seen[item] = seen.get(item, -1) + 1
+            where = self.where.value(f'"{item}"', seen[item]) if isinstance(item, str) else line
             if not isinstance(item, str) or not (match := CONNECTION.match(item)):
                 self.problem("connections", f'{item!r} is not of the form "instance.output -> instance.input"', where)
                 continue
@@ -357,33 +366,35 @@ class _Validator:
             ok &= self.endpoint(item, components, connection.target, connection.input, "input", where)
             target = f"{connection.target}.{connection.input}"
             if ok and target in fed:
-                self.problem("connections", f'"{item}": {target} is fed twice (also by "{fed[target]}")', where)
+                first, first_line = fed[target]
+                self.problem("connections", f'"{item}": {target} is fed twice (also by "{first}"'
+                             f'{f" on line {first_line}" if first_line else ""})', where)
             elif ok:
-                fed[target] = item
+                fed[target] = item, where
                 found.append(connection)
         return found
 
     def endpoint(self, item: str, components: dict[str, Component], component: str, name: str, role: str,
                  line: int | None) -> bool:
-        prefix = f'connections: "{item}"'
+        key = f'connections: "{item}"'
+        if component in self.unreadable:
+            return False
         if component not in components:
-            self.problems.append(f"{self._line(line)}: {prefix}: no component '{component}'"
-                                 f"{suggestion(component, components)}")
+            self.problem(key, f"no component '{component}'{suggestion(component, components)}", line)
             return False
         model = components[component].model
         var = model.variables.get(name)
         if var is None:
             hint = suggestion(name, model.with_causality(role), f"{component}.")
-            self.problems.append(f"{self._line(line)}: {prefix}: {component} has no {role} '{name}'{hint}")
+            self.problem(key, f"{component} has no {role} '{name}'{hint}", line)
             return False
         if var.causality != role:
             direction = "start at an output" if role == "output" else "end at an input"
-            self.problems.append(f"{self._line(line)}: {prefix}: {component}.{name} is {with_article(var.causality)}; "
-                                 f"a connection must {direction}")
+            self.problem(key, f"{component}.{name} is {with_article(var.causality)}; a connection must {direction}",
+                         line)
             return False
         if var.type != "Real":
-            self.problems.append(f"{self._line(line)}: {prefix}: {component}.{name} is {var.type}; "
-                                 "only Real variables can be connected")
+            self.problem(key, f"{component}.{name} is {var.type}; only Real variables can be connected", line)
             return False
         return True
 
@@ -436,6 +447,8 @@ class _Validator:
 
     def recorded(self, dotted: str, components: dict[str, Component], line: int | None) -> None:
         component, _, name = dotted.partition(".")
+        if component in self.unreadable:
+            return
         if component not in components:
             self.problem("record.variables", f"'{dotted}': no component '{component}'"
                          f"{suggestion(component, components)}", line)
