@@ -195,8 +195,8 @@ class _Validator:
             data = tomllib.loads(self.text)
         except tomllib.TOMLDecodeError as exc:
             found = re.search(r"at line (\d+)", str(exc))
-            raise ScenarioError(f"{self._line(int(found.group(1)) if found else None)}: TOML syntax error: {exc}") \
-                from None
+            line = int(found.group(1)) if found else len(self.where.lines) if "end of document" in str(exc) else None
+            raise ScenarioError(f"{self._line(line)}: TOML syntax error: {exc}") from None
         self.unknown_keys(data, TOP_KEYS, None)
         description = data.get("description", "")
         if not isinstance(description, str):
