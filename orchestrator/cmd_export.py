@@ -29,5 +29,9 @@ def export_main(args) -> int:
     ensure_fresh(fmu_paths(args.scenario))  # the archive must carry FMUs built from today's blocks/
     scenario = load_scenario(args.scenario, overrides)
     written = write_ssp(scenario, args.ssp)
-    print(f"wrote {written} ({len(scenario.components)} components, {len(scenario.connections)} connections)")
+    print(f"wrote {written}: {_count(scenario.components, 'component')}, {_count(scenario.connections, 'connection')}")
     return 0
+
+
+def _count(items, noun: str) -> str:
+    return f"{len(items)} {noun}{'' if len(items) == 1 else 's'}"

@@ -20,6 +20,7 @@ from lxml import etree
 from orchestrator.cli import main
 from orchestrator.errors import ScenarioError, UserError
 from orchestrator.master import run
+from orchestrator.result import read_csv
 from orchestrator.scenario import load_scenario
 from orchestrator.ssp import NS, read_ssp, write_ssp
 
@@ -152,6 +153,16 @@ def test_ssp_runs_exactly_like_its_scenario(every_kind, tmp_path):
     for column in expected.columns[1:]:
         assert np.array_equal(got[column], expected[column]), column
     assert np.ptp(got["plant.phi1"]) > 0.1  # the plant really moved: not a comparison of zeros
+
+
+def test_run_command_runs_an_ssp_like_its_scenario_file(every_kind, tmp_path):
+    archive = tmp_path / "system.ssp"
+    assert main(["export", str(every_kind), "--ssp", str(archive)]) == 0
+    assert main(["run", str(every_kind), "--out", str(tmp_path / "from_toml")]) == 0
+    assert main(["run", str(archive), "--out", str(tmp_path / "from_ssp")]) == 0
+    from_toml, from_ssp = (read_csv(tmp_path / d / "result.csv") for d in ("from_toml", "from_ssp"))
+    assert from_ssp.columns == from_toml.columns
+    assert np.array_equal(from_ssp.data, from_toml.data)
 
 
 def test_export_command_writes_the_archive(every_kind, tmp_path, capsys):
