@@ -79,7 +79,7 @@ def crossing_frequency(time, signal, window: float | None = None) -> float:
     up = upward_crossings(t, x)
     if up.size < 2:
         raise ValueError(f"signal does not oscillate in the window ({up.size} upward crossings)")
-    return (up.size - 1) / (up[-1] - up[0])
+    return float((up.size - 1) / (up[-1] - up[0]))
 
 
 def spectral_peak_frequency(time, signal, window: float | None = None) -> float:
@@ -97,7 +97,7 @@ def spectral_peak_frequency(time, signal, window: float | None = None) -> float:
         raise ValueError("signal has no spectral peak")
     a, b, c = np.log(magnitude[k - 1 : k + 2] + 1e-300)
     offset = 0.5 * (a - c) / (a - 2 * b + c) if a - 2 * b + c != 0 else 0.0
-    return (k + offset) / (n_fft * dt)
+    return float((k + offset) / (n_fft * dt))
 
 
 def dominant_frequency(time, signal, window: float | None = None) -> float:
@@ -141,7 +141,7 @@ def mean_over_periods(time, signal, frequency: float | None = None, window: floa
     if frequency is None:
         frequency = dominant_frequency(t, x)
     start = _whole_periods(t, frequency)
-    return _integral_from(t, x, start) / (t[-1] - start)
+    return float(_integral_from(t, x, start) / (t[-1] - start))
 
 
 def phasor(time, signal, frequency: float, window: float | None = None) -> complex:
