@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -28,7 +29,7 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from blocks.chain_dynamics import LinkChain  # noqa: E402
+from blocks.chain_dynamics import LinkChain, Rk4Integrator  # noqa: E402
 from orchestrator.fmi import read_model_info  # noqa: E402
 from orchestrator.master import run  # noqa: E402
 from orchestrator.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
@@ -102,8 +103,6 @@ def bare_fmpy_loop(scenario: Scenario, n: int) -> np.ndarray:
         for slave, *_ in slaves.values():
             slave.terminate()
             slave.freeInstance()
-        import shutil
-
         for d in dirs:
             shutil.rmtree(d, ignore_errors=True)
 
@@ -147,7 +146,13 @@ def fig2_against_solve_ivp(scenario: Scenario) -> float:
         t = np.linspace(stop - 5.0, stop, 5001)
         return float(solution.sol(t)[2 * chain.n].mean())
 
+    def physics_alone():  # the Swimmer block's own integrator over the same grid, no FMI at all
+        integrator, state, h = Rk4Integrator(chain), chain.rest_state(), scenario.experiment.step
+        for k in range(scenario.experiment.n_steps):
+            state = integrator.advance(state, amplitude * math.sin(omega * (k + 1) * h), h)
+
     reference = mean_vx(monolithic(1e-10))
+    physics_time = best(physics_alone)
     ivp_time = best(lambda: monolithic(1e-6))
     cosim_time = best(lambda: run(scenario))
     result = run(scenario)
@@ -155,6 +160,8 @@ def fig2_against_solve_ivp(scenario: Scenario) -> float:
     ivp_vx = mean_vx(monolithic(1e-6))
     print(f"fig2 10 s: co-simulation {cosim_time:.3f} s, solve_ivp RK45 rtol 1e-6 {ivp_time:.3f} s, "
           f"ratio {cosim_time / ivp_time:.2f} (target <= 3)")
+    print(f"  of which the Swimmer's RK4 alone (blocks.chain_dynamics.Rk4Integrator, no FMI): {physics_time:.3f} s; "
+          f"FMI calls and master: {cosim_time - physics_time:.3f} s")
     print(f"  mean v_x last 5 s: reference {reference:.6f}, co-simulation {cosim_vx:.6f} "
           f"({abs(cosim_vx / reference - 1):.1e} rel.), solve_ivp {ivp_vx:.6f} "
           f"({abs(ivp_vx / reference - 1):.1e} rel.)")
