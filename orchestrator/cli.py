@@ -16,6 +16,7 @@ COMMANDS = {
     "run": ("orchestrator.cmd_run", "run a scenario: DIR/result.csv and DIR/result.png"),
     "reproduce": ("orchestrator.cmd_reproduce", "reproduce the paper: figures and DIR/report.md"),
     "export": ("orchestrator.cmd_export", "write a scenario as an SSP 1.0 archive for other FMI tools"),
+    "sweep": ("orchestrator.cmd_sweep", "run a parameter sweep: DIR/summary.csv, one row per variant"),
 }
 
 
