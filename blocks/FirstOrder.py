@@ -8,6 +8,7 @@ k = sqrt(2), T = 1/(7 pi) s (corner at 3.5 Hz).
 import math
 import pickle
 
+from fmi_refusal import refuse
 from lag_filter import lag_advance, lag_problems
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
@@ -40,9 +41,7 @@ class FirstOrder(Fmi2Slave):
     def exit_initialization_mode(self):
         problems = lag_problems(self.k, self.T, self.y_start)
         if problems:
-            for line in problems:  # pythonfmu reports an exception only as "unknown error": log first
-                self.log(f"{self.instance_name}: parameter {line}", Fmi2Status.error)
-            raise ValueError("; ".join(problems))
+            refuse(self, problems)
         self.y = self.y_start
 
     def do_step(self, current_time, step_size):

@@ -7,6 +7,7 @@ oscillator period) for any communication step; the parameters are those of `RioP
 import math
 import pickle
 
+from fmi_refusal import refuse
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
 from rio_dynamics import RioParameters, rio_advance, rio_output
@@ -46,9 +47,7 @@ class Rio(Fmi2Slave):
         params = RioParameters(**{name: float(getattr(self, name)) for name in DESCRIPTIONS})
         problems = params.problems()
         if problems:
-            for line in problems:  # pythonfmu reports an exception only as "unknown error": log first
-                self.log(f"{self.instance_name}: parameter {line}", Fmi2Status.error)
-            raise ValueError("; ".join(problems))
+            refuse(self, problems)
         self._params = params
         self._state = params.initial_state()
         self.y = rio_output(self._state, params)

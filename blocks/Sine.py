@@ -7,8 +7,8 @@ Defaults drive the swimmer as in Fig. 2: 30 uN*m at 2 Hz.
 import math
 import pickle
 
+from fmi_refusal import refuse
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
-from pythonfmu.enums import Fmi2Status
 
 PARAMETERS = (  # name, default, description with unit
     ("amplitude", 3e-5, "amplitude of the sine [N.m] (unit of y)"),
@@ -43,9 +43,7 @@ class Sine(Fmi2Slave):
         problems = [f"{name} must be finite, got {getattr(self, name)!r}" for name, _, _ in PARAMETERS
                     if not math.isfinite(getattr(self, name))]
         if problems:
-            for line in problems:  # pythonfmu reports an exception only as "unknown error": log first
-                self.log(f"Sine: {line}", Fmi2Status.error)
-            raise ValueError("; ".join(problems))
+            refuse(self, problems)
         self._omega = 2.0 * math.pi * self.f
         self.y = self._value(self._start_time)
 

@@ -9,6 +9,7 @@ import math
 import pickle
 
 from chain_dynamics import ChainParameters, LinkChain, Rk4Integrator
+from fmi_refusal import refuse
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
 
@@ -87,9 +88,7 @@ class Swimmer(Fmi2Slave):
         params = self._parameters()
         problems = params if isinstance(params, list) else params.problems()
         if problems:
-            for line in problems:  # pythonfmu reports an exception only as "unknown error": log first
-                self.log(f"{self.instance_name}: parameter {line}", Fmi2Status.error)
-            raise ValueError("; ".join(problems))
+            refuse(self, problems)
         self._build(params)
         self._state = self._chain.rest_state()
         self._publish(self._state.tolist())

@@ -309,6 +309,35 @@ def test_bad_parameter_is_refused_at_initialization_naming_it(open_slave, name, 
     assert any(f"{parameter} must be" in message for message in slave.messages), slave.messages
 
 
+REFUSE_REPEATEDLY = """
+import gc, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+md, unzipped = read_model_description(sys.argv[1]), extract(sys.argv[1])
+for i in range(30):
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName=f"lag{i}")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.setReal([next(v.valueReference for v in md.modelVariables if v.name == "T")], [0.0])
+    try:
+        fmu.exitInitializationMode()
+    except Exception:
+        pass
+    fmu.freeInstance()
+    gc.collect()
+    garbage = [object() for _ in range(10000)]
+"""
+
+
+def test_refused_instances_can_be_freed_without_corrupting_the_host(built_fmus):
+    # pythonfmu 0.7 releases a failing slave twice; blocks/fmi_refusal.py compensates (else: SIGSEGV)
+    done = subprocess.run([sys.executable, "-c", REFUSE_REPEATEDLY, str(built_fmus["FirstOrder"])],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+
+
 @pytest.mark.parametrize(("name", "bad_input"), [("Swimmer", math.nan), ("FirstOrder", math.inf), ("Rio", math.nan)])
 def test_non_finite_state_discards_the_step_and_keeps_the_last_outputs(open_slave, name, bad_input):
     with open_slave(name) as slave:
