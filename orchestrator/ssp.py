@@ -41,7 +41,7 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
-    "ar": "https://github.com/antiresonance-swimmer-cosim/ssp-annotations",
+    "ar": "urn:antiresonance-swimmer-cosim:ssp-annotations:1",  # our annotation's elements
 }
 _SCHEMA_DIR = Path(fmpy.ssp.__file__).parent / "schema"  # the normative SSP 1.0 XSDs that fmpy ships
 
@@ -146,6 +146,8 @@ def _component_element(component, source: str) -> etree._Element:
         parameters = etree.SubElement(parameter_set, _q("ssv", "Parameters"))
         for key, value in component.parameters.items():
             kind = variables[key].type
+            if kind not in _TYPES:  # an SSP Enumeration value is a name; FMI 2 sets an integer
+                raise UserError(f"component {component.name}: {key} is an {kind}, which SSP export does not support")
             parameter = etree.SubElement(parameters, _q("ssv", "Parameter"), name=key)
             etree.SubElement(parameter, _q("ssv", kind), value=_format_value(kind, value))
     return element
