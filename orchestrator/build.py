@@ -4,7 +4,9 @@ A block is a `blocks/*.py` script declaring `class Name(Fmi2Slave):`. It is bund
 modules it imports (followed through the ast, transitively) and `requirements.txt`. pythonfmu writes
 a random GUID and a timestamp; here the GUID is a hash of everything that goes into the FMU and the
 archive is rewritten with sorted entries and fixed dates, so the same sources give the same bytes
-and the GUID tells whether an existing FMU is up to date.
+and the GUID tells whether an existing FMU is up to date. A block class may declare
+`direct_feedthrough = {output: (input, ...)}` (outputs not listed depend on no input); it becomes the
+outputs' `dependencies` in modelDescription.xml, which pythonfmu cannot write itself.
 """
 
 from __future__ import annotations
