@@ -165,7 +165,7 @@ class _Validator:
         scenario = self.scenario()
         grid = self.grid(self.table("vary", required=True))
         constants = self.constants(self.table("constants", required=False), grid)
-        derive = self.derive(self.table("derive", required=False), grid, constants)
+        derive = self.derive(self.table("derive", required=False), list(self.table("vary", False)), constants)
         if scenario is not None:
             scenario = self.experiment(self.table("experiment", required=False), scenario)
             self.settable(scenario, [*grid, *derive])
@@ -247,15 +247,15 @@ class _Validator:
                 found[name] = float(value)
         return found
 
-    def derive(self, table: dict[str, Any], grid, constants) -> dict[str, Expression]:
+    def derive(self, table: dict[str, Any], swept: list[str], constants) -> dict[str, Expression]:
         found: dict[str, Expression] = {}
         for name, text in table.items():
             key, line = f"derive.{name}", self.line_of("derive", name)
             if not (IDENTIFIER.match(name) or DOTTED.match(name)):
                 self.problem(key, "a derived name is instance.variable or a free variable", line)
                 continue
-            if name in grid or name in constants:
-                self.problem(key, f"'{name}' is already {'swept' if name in grid else 'a constant'}", line)
+            if name in swept or name in constants:
+                self.problem(key, f"'{name}' is already {'swept' if name in swept else 'a constant'}", line)
                 continue
             if not isinstance(text, str):
                 self.problem(key, f'must be an expression in quotes, e.g. "(2*r + 1) * m_o", got {text!r}', line)
@@ -265,7 +265,7 @@ class _Validator:
             except ExpressionError as exc:
                 self.problem(key, f"{text!r}: {exc}", line)
                 continue
-            known = [*grid, *constants, *found]  # a derived value may use the ones above it
+            known = [*swept, *constants, *found]  # a derived value may use the ones above it
             for used in expression.names:
                 if used not in known:
                     self.problem(key, f"{text!r}: unknown name '{used}'{suggestion(used, known)}"
