@@ -135,17 +135,25 @@ class LinkChain:
 
     def rhs(self, state: np.ndarray, u: float) -> np.ndarray:
         """Time derivative of the state under joint-1 torque u (N*m), eq. (1)."""
+        return self.derivative(state, self._b * u)
+
+    def derivative(self, state: np.ndarray, bu: np.ndarray) -> np.ndarray:
+        """rhs with the input term b u given: integrators compute it once per held input."""
         n = self.n
         theta = state[:n]
         vx, vy = state[2 * n], state[2 * n + 1]
         p = self._W @ theta
-        out = self._A @ state + self._b * u
+        out = self._A @ state
+        out += bu
         out[n : 2 * n] -= vx * p[n : 2 * n]  # -J^-1 Lambda theta v_x
         co_theta = p[2 * n]
         # m dv_x = -theta^T Lambda^T theta_dot - (e^T C_t e + theta^T C_o theta) v_x + theta^T C_o e v_y
         out[2 * n] += (vy * co_theta - p[:n] @ state[n : 2 * n] - vx * (theta @ (self.c_o * theta))) / self.m
         out[2 * n + 1] += co_theta * vx / self.m  # m dv_y gets e^T C_o theta v_x
         return out
+
+    def input_term(self, u: float) -> np.ndarray:
+        return self._b * u
 
     def energy(self, state: np.ndarray) -> float:
         """Kinetic + spring energy (J); conserved without water and input."""
@@ -253,12 +261,17 @@ class Rk4Integrator:
     def advance(self, state: np.ndarray, u: float, h: float) -> np.ndarray:
         steps = max(1, math.ceil(h / self.max_substep - 1e-9))
         dt = h / steps
-        f = self.chain.rhs
+        half, sixth = 0.5 * dt, dt / 6.0
+        f, bu = self.chain.derivative, self.chain.input_term(u)
         x = state
-        for _ in range(steps):
-            k1 = f(x, u)
-            k2 = f(x + 0.5 * dt * k1, u)
-            k3 = f(x + 0.5 * dt * k2, u)
-            k4 = f(x + dt * k3, u)
-            x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        for _ in range(steps):  # the hot path of every co-simulation: few numpy calls, in place
+            k1 = f(x, bu)
+            k2 = f(x + half * k1, bu)
+            k3 = f(x + half * k2, bu)
+            k4 = f(x + dt * k3, bu)
+            k2 += k3
+            k2 *= 2.0
+            k2 += k1
+            k2 += k4
+            x = x + sixth * k2
         return x
