@@ -75,11 +75,13 @@ class LocalPoolExecutor:
     def map_unordered(self, fn: Callable, jobs: Mapping[str, Any]) -> Iterator[tuple[str, Any]]:
         pending = dict(jobs)
         attempts: Counter[str] = Counter()
+        fruitless = 0  # broken pools in a row that finished nothing (e.g. workers dying at start-up)
         with tempfile.TemporaryDirectory(prefix="sweep-running-") as markers:
             while pending:
                 finished = yield from self._one_pool(fn, pending, Path(markers))
                 for key in finished:
                     del pending[key]
+                fruitless = 0 if finished else fruitless + 1
                 for marker in Path(markers).iterdir():  # jobs that were running when the pool broke
                     key = _key_of_marker(marker.name)
                     marker.unlink()
@@ -87,6 +89,11 @@ class LocalPoolExecutor:
                     if key in pending and attempts[key] > self.retries:
                         del pending[key]
                         yield key, WorkerLost(f"worker process died {attempts[key]} times running this variant")
+                if pending and fruitless > self.retries:
+                    for key in list(pending):
+                        del pending[key]
+                        yield key, WorkerLost(f"worker processes died {fruitless} times in a row before finishing "
+                                              "any variant")
 
     def _one_pool(self, fn, pending: dict[str, Any], markers: Path):
         """Run `pending` on a fresh pool until done or broken; yields results, returns their keys."""

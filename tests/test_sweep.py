@@ -20,6 +20,7 @@ import pytest
 from orchestrator import cli
 from orchestrator import sweep as sweep_module
 from orchestrator.errors import ScenarioError
+from orchestrator.executors import LocalPoolExecutor, WorkerLost
 from orchestrator.expressions import Expression, ExpressionError
 from orchestrator.sweep import CACHE_FOLDER, load_sweep, run_sweep
 
@@ -343,3 +344,30 @@ def test_sigint_to_the_command_then_the_same_command_resumes(built_fmus, tmp_pat
                            env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert rerun.returncode == 0, rerun.stderr
     assert f"12 variants ({12 - finished} computed, {finished} reused from an earlier run)" in rerun.stdout
+
+
+# ---- the local pool on plain functions (run in spawned workers: module level) -----------------
+def die_always(_job):
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def die_once(marker: str) -> str:
+    if not Path(marker).exists():
+        Path(marker).touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return f"ran {Path(marker).name}"
+
+
+def test_jobs_whose_worker_died_once_are_rerun(tmp_path):
+    jobs = {name: str(tmp_path / name) for name in ("x", "y")}
+    with LocalPoolExecutor(workers=1, retries=1) as pool:
+        outcomes = dict(pool.map_unordered(die_once, jobs))
+    assert outcomes == {"x": "ran x", "y": "ran y"}
+
+
+def test_retries_on_worker_death_are_bounded():
+    with LocalPoolExecutor(workers=2, retries=1) as pool:
+        outcomes = dict(pool.map_unordered(die_always, {"a": 1, "b": 2, "c": 3}))
+    assert set(outcomes) == {"a", "b", "c"}
+    assert all(isinstance(o, WorkerLost) and re.match(r"worker process(es)? died \d+ times", o.message)
+               for o in outcomes.values())
