@@ -54,7 +54,7 @@ def run_variant(job: VariantJob) -> dict[str, Any]:
     except Exception as exc:  # an FMU that cannot be loaded or initialized: this variant's failure
         return failed(f"{type(exc).__name__}: {exc}")
     if result.stopped is not None:
-        return failed(f"run stopped: {result.stopped}")
+        return failed(str(result.stopped))  # "run stopped at t = ...: why"
     values = {}
     for metric in job.metrics:
         try:

@@ -3,6 +3,7 @@ interrupt and resume. The runs are 2 s of the Fig. 2 scenario (Sine -> Swimmer).
 
 from __future__ import annotations
 
+import csv
 import math
 import os
 import re
@@ -262,28 +263,40 @@ def test_a_killed_worker_is_replaced_and_its_variants_rerun(short_sweep, serial_
     assert summary.rows == serial_summary.rows  # every row, all ok, same numbers
 
 
-def test_a_failing_variant_is_recorded_and_the_sweep_goes_on(built_fmus, tmp_path, capsys):
+def test_failing_variants_are_recorded_and_the_sweep_goes_on(built_fmus, tmp_path, capsys):
     path = write(tmp_path, f"""\
 scenario = "{FIG2}"
 [experiment]
 stop = 2.0
 [vary]
 "plant.m1" = [4.333e-4, -1.0]
+"source.amplitude" = [3e-5, 1e3]
 "source.f" = [0.4, 2.0]
 [metrics]
 speed = {{ kind = "mean_abs", signal = "plant.vx", window = 1.0, frequency = "source.f" }}
 """)
     assert cli.main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "2", "--no-progress"]) == 1
     err = capsys.readouterr().err
-    assert "3 of 4 variants failed" in err
-    summary = (tmp_path / "out" / "summary.csv").read_text().splitlines()
-    assert summary[0] == "plant.m1,source.f,speed,status,message"
-    too_slow, ok_row, *bad_mass = summary[1:]
-    assert re.fullmatch(r"0\.0004333,0\.4,,failed,metric speed: window 1 s holds no whole period of 0\.4 Hz",
-                        too_slow)
-    assert re.fullmatch(r"0\.0004333,2\.0,0\.0[5-7]\d+,ok,", ok_row)
-    for row in bad_mass:
-        assert re.fullmatch(r"-1\.0,[0-9.]+,,failed,FmiError: plant: fmi2\w+ returned fmi2(Error|Fatal).*", row)
+    assert "7 of 8 variants failed" in err
+    with (tmp_path / "out" / "summary.csv").open() as table:
+        rows = list(csv.DictReader(table))
+    assert list(rows[0]) == ["plant.m1", "source.amplitude", "source.f", "speed", "status", "message"]
+    by_values = {(float(r["plant.m1"]), float(r["source.amplitude"]), float(r["source.f"])): r for r in rows}
+    good = by_values[(4.333e-4, 3e-5, 2.0)]
+    assert good["status"] == "ok" and 0.05 < float(good["speed"]) < 0.07 and good["message"] == ""
+    expected_failures = {
+        (4.333e-4, 3e-5, 0.4): r"metric speed: window 1 s holds no whole period of 0\.4 Hz",  # a metric
+        (4.333e-4, 1e3, 0.4): r"run stopped at t = .*: plant: fmi2DoStep returned fmi2Discard.*",  # the physics
+        (4.333e-4, 1e3, 2.0): r"run stopped at t = .*: plant: fmi2DoStep returned fmi2Discard.*",
+    }
+    for values in by_values:
+        if values[0] < 0:  # the FMU refuses a negative mass at initialization
+            expected_failures[values] = r"FmiError: plant: fmi2\w+ returned fmi2(Error|Fatal).*"
+    assert len(expected_failures) == 7
+    for values, message in expected_failures.items():
+        row = by_values[values]
+        assert (row["status"], row["speed"]) == ("failed", "") and re.fullmatch(message, row["message"]), row
+        assert f"failed: plant.m1 = {values[0]:g}, source.amplitude = {values[1]:g}, source.f = {values[2]:g}: " in err
 
 
 def test_an_interrupted_sweep_resumes_without_rerunning_finished_variants(short_sweep, serial_summary, tmp_path,
