@@ -240,16 +240,26 @@ def test_local_pool_gives_the_rows_of_one_worker(serial_summary, short_sweep, tm
     assert pooled.path.read_text() == serial_summary.path.read_text()
 
 
+def pool_workers() -> list[psutil.Process]:
+    """This process's spawned pool workers (not the resource tracker)."""
+    found = []
+    for child in psutil.Process().children(recursive=True):
+        try:
+            if "spawn_main" in " ".join(child.cmdline()):
+                found.append(child)
+        except psutil.Error:  # exited meanwhile
+            pass
+    return found
+
+
 def test_a_killed_worker_is_replaced_and_its_variants_rerun(short_sweep, serial_summary, tmp_path):
-    killed = {}
+    killed, sweep_done = {}, threading.Event()
 
     def kill_one_worker_after_the_first_result():
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
+        while not sweep_done.is_set():
             done = len(list((tmp_path / CACHE_FOLDER).glob("*.json")))
-            workers = [p for p in psutil.Process().children(recursive=True)
-                       if "spawn_main" in " ".join(p.cmdline())]
-            if done >= 1 and workers:
+            workers = pool_workers() if done >= 1 else []
+            if workers:
                 workers[0].kill()
                 killed.update(pid=workers[0].pid, done=done)
                 return
@@ -257,8 +267,11 @@ def test_a_killed_worker_is_replaced_and_its_variants_rerun(short_sweep, serial_
 
     killer = threading.Thread(target=kill_one_worker_after_the_first_result)
     killer.start()
-    summary = run_sweep(short_sweep, tmp_path, workers=2, progress=False)
-    killer.join()
+    try:
+        summary = run_sweep(short_sweep, tmp_path, workers=2, progress=False)
+    finally:
+        sweep_done.set()
+        killer.join()
     assert killed and killed["done"] < len(short_sweep.variants)  # killed mid-sweep
     assert summary.rows == serial_summary.rows  # every row, all ok, same numbers
 

@@ -70,11 +70,10 @@ def test_a_killed_dask_worker_is_replaced_and_the_sweep_completes(short_sweep, s
     client = distributed.Client(cluster)
     pids = list(client.run(os.getpid).values())
     client.close()
-    killed = {}
+    killed, sweep_done = {}, threading.Event()
 
     def kill_one_worker_after_the_first_result():
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
+        while not sweep_done.is_set():
             done = len(list((tmp_path / CACHE_FOLDER).glob("*.json")))
             if done >= 1:
                 os.kill(pids[0], signal.SIGKILL)
@@ -84,8 +83,11 @@ def test_a_killed_dask_worker_is_replaced_and_the_sweep_completes(short_sweep, s
 
     killer = threading.Thread(target=kill_one_worker_after_the_first_result)
     killer.start()
-    summary = run_sweep(short_sweep, tmp_path, dask=cluster.scheduler_address, progress=False)
-    killer.join()
+    try:
+        summary = run_sweep(short_sweep, tmp_path, dask=cluster.scheduler_address, progress=False)
+    finally:
+        sweep_done.set()
+        killer.join()
     assert killed and killed["done"] < len(short_sweep.variants)
     assert summary.rows == serial_rows
 
