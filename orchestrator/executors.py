@@ -151,29 +151,32 @@ class DaskExecutor:
 
     def __enter__(self) -> DaskExecutor:
         distributed = _import_distributed()
-        import dask
+        from .dask_plugin import ShippedFiles
 
         try:
-            if self.address.startswith("local:"):
-                with dask.config.set({"distributed.scheduler.allowed-failures": self.retries}):
-                    self._cluster = distributed.LocalCluster(
-                        n_workers=_local_worker_count(self.address), threads_per_worker=1, processes=True,
-                        dashboard_address=None, silence_logs=logging.ERROR)
-                self._client = distributed.Client(self._cluster)
-            else:
-                self._client = distributed.Client(self.address, timeout="20s")
-            from .dask_plugin import ShippedFiles
-
-            plugin = ShippedFiles({digest: (Path(path).name, Path(path).read_bytes())
-                                   for digest, path in self.files.items()})
-            self._client.register_plugin(plugin)
-        except OSError as exc:
-            self.__exit__(None, None, None)
-            raise UserError(f"--dask {self.address}: cannot reach the cluster: {exc}") from None
+            self._client = self._connect(distributed)
+            self._client.register_plugin(ShippedFiles({digest: (Path(path).name, Path(path).read_bytes())
+                                                       for digest, path in self.files.items()}))
         except BaseException:
             self.__exit__(None, None, None)
             raise
         return self
+
+    def _connect(self, distributed):
+        if self.address.startswith("local:"):
+            import dask
+
+            with dask.config.set({"distributed.scheduler.allowed-failures": self.retries}):
+                self._cluster = distributed.LocalCluster(
+                    n_workers=_local_worker_count(self.address), threads_per_worker=1, processes=True,
+                    dashboard_address=None, silence_logs=logging.ERROR)
+            return distributed.Client(self._cluster)
+        try:
+            return distributed.Client(self.address, timeout="20s")
+        except ValueError as exc:  # not an address: no scheme or port
+            raise UserError(f"--dask {self.address}: {exc}; expected tcp://host:port or local:N") from None
+        except OSError as exc:  # nobody answers there
+            raise UserError(f"--dask {self.address}: cannot reach the cluster: {exc}") from None
 
     def __exit__(self, *exc) -> None:
         if self._client is not None:

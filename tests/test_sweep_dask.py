@@ -98,7 +98,15 @@ def test_missing_dask_is_a_clear_user_error(short_sweep, tmp_path, monkeypatch):
         run_sweep(short_sweep, tmp_path, dask="local:2", progress=False)
 
 
-@pytest.mark.parametrize("address", ["local:0", "local:two"])
-def test_a_bad_local_cluster_size_is_a_user_error(short_sweep, tmp_path, address):
-    with pytest.raises(UserError, match=rf"--dask {address}: expected local:N with N >= 1"):
+@pytest.mark.parametrize(
+    ("address", "message"),
+    [
+        ("local:0", "expected local:N with N >= 1 worker processes"),
+        ("local:two", "expected local:N with N >= 1 worker processes"),
+        ("local", "missing port number .*; expected tcp://host:port or local:N"),
+        ("http://host:1", "unknown address scheme 'http'.*; expected tcp://host:port or local:N"),
+    ],
+)
+def test_a_bad_address_is_a_user_error(short_sweep, tmp_path, address, message):
+    with pytest.raises(UserError, match=rf"^--dask {address}: {message}$"):
         run_sweep(short_sweep, tmp_path, dask=address, progress=False)
