@@ -41,8 +41,6 @@ class WorkerLost:
 class SerialExecutor:
     """Runs the jobs one after another in this process (`--workers 1`)."""
 
-    ships_files = False
-
     def __enter__(self) -> SerialExecutor:
         return self
 
@@ -58,8 +56,6 @@ class LocalPoolExecutor:
     """A local pool of worker processes (spawned: no inherited FMU or thread state). When a worker
     dies the pool is broken; it is recreated and the unfinished jobs resubmitted. A job is charged
     an attempt only if it had started when the pool broke (a marker file per running job)."""
-
-    ships_files = False
 
     def __init__(self, workers: int | None = None, retries: int = DEFAULT_RETRIES, start_method: str = "spawn"):
         self.workers = workers or os.cpu_count() or 1
@@ -139,9 +135,9 @@ class DaskExecutor:
     a LocalCluster of N single-threaded worker processes. `files` (digest -> path) are shipped to
     every worker, including workers that join or restart later. The scheduler reschedules the
     tasks of a dead worker; `retries` bounds how often (for a LocalCluster we start; an existing
-    cluster keeps its own `distributed.scheduler.allowed-failures`)."""
-
-    ships_files = True
+    cluster keeps its own `distributed.scheduler.allowed-failures`). Workers need this package and
+    the FMUs' Python imports installed; start them with one thread each (`dask worker --nthreads 1`):
+    pythonfmu slaves of one process share one interpreter, so threads add no speed."""
 
     def __init__(self, address: str, files: Mapping[str, Path] | None = None, retries: int = DEFAULT_RETRIES):
         self.address = address
