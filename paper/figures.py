@@ -114,7 +114,7 @@ def fig7_rio(loops: dict[str, dict[str, np.ndarray]], path: Path) -> Path:
     """loops: label -> arrays f_o, frequency, speed, periodic (bool), hbe (predicted Hz)."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
     for (label, d), color in zip(loops.items(), ("blue", "black", "red")):
-        ok = d["periodic"].astype(bool)
+        ok = d["periodic"] > 0.5  # NaN: no sustained oscillation
         ax1.semilogx(d["f_o"], d["frequency"], "-", color=color, label=label)
         ax1.semilogx(d["f_o"][~ok], d["frequency"][~ok], "x", color=color, ms=8)
         ax1.semilogx(d["f_o"], d["hbe"], ":", color=color)

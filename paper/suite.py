@@ -6,6 +6,7 @@ Entry point named by scenarios/paper_suite.toml and called by `orchestrator repr
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,15 +21,23 @@ from .claims import Claim, render_report, write_report
 TITLE = "the paper"
 
 
-def _sweep_rows(name: str, suite: dict, suite_dir: Path, out: Path, quick: bool, workers, progress) -> list[dict]:
+def _sweep_rows(name: str, suite: dict, suite_dir: Path, out: Path, quick: bool, workers, progress,
+                notes: list[str]) -> list[dict]:
+    """The sweep's rows; a failed variant (e.g. a loop that does not oscillate, so no frequency)
+    keeps its row with NaN metrics, and the report lists it."""
     sweep = load_sweep(suite_dir / suite["figures"][name])
     if quick and name in suite.get("quick", {}):
         sweep = sweep.with_grid(suite["quick"][name])
     summary = run_sweep(sweep, out / name, workers=workers, progress=progress)
-    if summary.failed:
-        first = next(r for r in summary.rows if r["status"] != "ok")
-        raise RuntimeError(f"{name}: {len(summary.failed)} variants failed, e.g. {first['message']}")
-    return summary.rows
+    metric_names = [m.name for m in sweep.metrics]
+    rows = []
+    for row in summary.rows:
+        if row["status"] != "ok":
+            at = ", ".join(f"{k} = {row[k]:g}" for k in sweep.parameter_columns)
+            notes.append(f"- {name}: no metrics at {at}: {row['message']}")
+            row = {**row, **{m: math.nan for m in metric_names}}
+        rows.append(row)
+    return rows
 
 
 @dataclass(frozen=True)
@@ -63,8 +72,10 @@ def run_suite(suite: dict, suite_dir: Path, out: Path, quick: bool = False, work
         timings.append(f"- {label}: {time.perf_counter() - t0:.1f} s")
         return value
 
+    failures: list[str] = []
+
     def rows(name):
-        return _sweep_rows(name, suite, suite_dir, out, quick, workers, progress)
+        return _sweep_rows(name, suite, suite_dir, out, quick, workers, progress, failures)
 
     fig2_result = timed("Fig. 2 co-simulation", lambda: run(load_scenario(suite_dir / suite["figures"]["fig2"])))
     fig2_result.to_csv(out / "fig2_result.csv")
@@ -79,7 +90,10 @@ def run_suite(suite: dict, suite_dir: Path, out: Path, quick: bool = False, work
     claims += timed("Fig. 7 and harmonic balance", section4.fig7, loop_rows, out)
 
     wall = time.perf_counter() - started
-    notes = ["## Wall times", *timings, "",
+    notes = ["## Wall times", *timings, ""]
+    if failures:
+        notes += ["## Variants without metrics", *failures, ""]
+    notes += [
              f"Mode: {'--quick (coarse grids)' if quick else 'full grids'}. Co-simulated values come from the FMUs in "
              "fmus/ run by the orchestrator; averaging and harmonic-balance values from the plain models in blocks/."]
     title = f"Reproduction of \"{suite.get('title', TITLE)}\""
