@@ -31,7 +31,7 @@ class FmiError(OrchestratorError, RuntimeError):
     """An FMI call returned an error status (or raised inside the FMU)."""
 
     def __init__(self, function: str, status: str, instance: str, time: float | None, detail: str = ""):
-        self.function, self.status, self.instance, self.time = function, status, instance, time
+        self.function, self.status, self.instance, self.time, self.detail = function, status, instance, time, detail
         at = "" if time is None else f" at t = {time:.6g} s"
         extra = f": {detail}" if detail else ""
         super().__init__(f"{instance}: {function} returned {status}{at}{extra}")

@@ -14,13 +14,21 @@ import functools
 import shutil
 import tempfile
 import zipfile
+from collections import deque
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any
 
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.logging import addLoggerProxy
 
 from .errors import FmiError
 
@@ -113,8 +121,26 @@ class FmuInstance:
         self._initialized = False
         self._broken = 0  # worst status seen (Error/Fatal forbid terminate; Fatal forbids free)
         self.time: float | None = None  # for error messages
+        # what the FMU logged at Warning or worse, the "why" of a failure: (status, text), the last few
+        self.messages: deque[tuple[int, str]] = deque(maxlen=20)
+        self._callbacks = self._logging_callbacks()
 
     # ---- life cycle ------------------------------------------------------------------------
+    def _logging_callbacks(self) -> fmi2CallbackFunctions:
+        """FMI callbacks whose logger keeps the FMU's warnings and errors (fmpy's C proxy formats
+        the variadic message first); kept on self so ctypes does not free them mid-run."""
+
+        def logger(_env, _instance, status, _category, message):
+            if status >= WARNING:
+                self.messages.append((status, message.decode("utf-8", errors="replace").strip()))
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(ctypes.byref(callbacks))
+        return callbacks
+
     def __enter__(self) -> FmuInstance:
         return self
 
@@ -132,7 +158,7 @@ class FmuInstance:
             raise FmiError("load", "failed", self.name, None, str(exc)) from None
         self._raw = self._slave._functions  # the bare ctypes functions fmpy loaded (argtypes set)
         try:
-            self._slave.instantiate()
+            self._slave.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception as exc:
             raise FmiError("fmi2Instantiate", "failed", self.name, None, str(exc)) from None
         self._instantiated = True
@@ -205,7 +231,11 @@ class FmuInstance:
         """The typed error for a failed call; remembers the status so that close() obeys FMI."""
         self._broken = max(self._broken, status)
         where = f"{self.name}.{variable}" if variable else self.name
-        return FmiError(function, status_name(status), where, time)
+        # the FMU's own words, without the instance name they may start with; where the model
+        # explained at fmi2Error, a wrapper's generic fmi2Fatal line adds nothing
+        worst_explained = 3 if any(level == 3 for level, _ in self.messages) else 4
+        said = [text.removeprefix(f"{self.name}: ") for level, text in self.messages if level <= worst_explained]
+        return FmiError(function, status_name(status), where, time, "; ".join(dict.fromkeys(said)))
 
     def _check(self, function: str, status: int, variable: str | None = None) -> None:
         if status > WARNING:

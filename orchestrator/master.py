@@ -211,6 +211,7 @@ def _non_finite(exchange: Exchange, bad: str, t: float) -> SimulationStopped:
 def _stopped(failure: Failure, t: float, h: float) -> SimulationStopped:
     error = failure.instance.failure(failure.function, failure.status, t)
     stop = SimulationStopped(f"run stopped at t = {t:g} s: {failure.instance.name}: {failure.function} returned "
-                             f"{status_name(failure.status)} in the step from t = {t:g} s to {t + h:g} s")
+                             f"{status_name(failure.status)} in the step from t = {t:g} s to {t + h:g} s"
+                             + (f": {error.detail}" if error.detail else ""))
     stop.instance, stop.variable, stop.time, stop.status = failure.instance.name, None, t, error.status
     return stop
