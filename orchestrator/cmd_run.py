@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 import time
 from pathlib import Path
 
+from .build import ensure_fresh
 from .errors import ScenarioError
 from .master import run
 from .scenario import Scenario, fmu_paths, load_scenario, parse_cli_value
@@ -73,9 +73,5 @@ def _load(args) -> Scenario:
 
 def _build_stale_fmus(scenario_path: Path) -> None:
     """Rebuild the scenario's FMUs that come from a blocks/ folder and are missing or stale."""
-    if importlib.util.find_spec("orchestrator.build") is None:
-        return
-    from .build import ensure_fresh
-
     for fmu in ensure_fresh(fmu_paths(scenario_path)):
         print(f"built {fmu}", file=sys.stderr)

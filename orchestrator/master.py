@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import ctypes
 import math
-from contextlib import ExitStack
+import signal
+import threading
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -188,16 +190,40 @@ def _loop(policy, exchange: Exchange, recorder: Recorder, t0: float, h: float, n
     if not isfinite(dot(values)) and (bad := exchange.non_finite()):  # NaN/inf anywhere makes v.v non-finite
         return _non_finite(exchange, bad, t0)
     record()
-    for k in range(1, n_steps + 1):
-        t = t0 + (k - 1) * h
-        failure = step(t, h)
-        if failure is not None:
-            return _stopped(failure, t, h)
-        if not isfinite(dot(values)) and (bad := exchange.non_finite()):
-            return _non_finite(exchange, bad, t0 + k * h)
-        if k % every == 0:
-            record()
+    with _sigint_as_flag() as interrupted:  # Ctrl-C must not raise inside an FMU's own code
+        for k in range(1, n_steps + 1):
+            t = t0 + (k - 1) * h
+            failure = step(t, h)
+            if failure is not None:
+                return _stopped(failure, t, h)
+            if not isfinite(dot(values)) and (bad := exchange.non_finite()):
+                return _non_finite(exchange, bad, t0 + k * h)
+            if k % every == 0:
+                record()
+            if interrupted:
+                return _interrupted(t0 + k * h)
     return None
+
+
+@contextmanager
+def _sigint_as_flag():
+    """During the loop, SIGINT appends to the yielded list instead of raising KeyboardInterrupt
+    (which pythonfmu would turn into fmi2Fatal mid-step); outside the main thread, a no-op."""
+    flag: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: flag.append(signum))
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _interrupted(t: float) -> SimulationStopped:
+    stop = SimulationStopped(f"run interrupted at t = {t:g} s")
+    stop.instance, stop.variable, stop.time, stop.status = None, None, t, "interrupted"
+    return stop
 
 
 def _non_finite(exchange: Exchange, bad: str, t: float) -> SimulationStopped:
