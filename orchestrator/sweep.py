@@ -99,7 +99,7 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, workers: int | None = None, das
     reused = len(records)
     if jobs:
         executor = _executor(workers, dask, sweep.scenario, digests, retries)
-        with executor, _progress(len(jobs), progress) as bar:
+        with executor, _progress(sweep.path.stem, len(jobs), progress) as bar:
             for key, outcome in executor.map_unordered(run_variant, jobs):
                 record = failed(outcome.message) if isinstance(outcome, WorkerLost) else outcome
                 cache.put(key, record)
@@ -128,10 +128,10 @@ def _executor(workers: int | None, dask: str | None, scenario: Scenario, digests
     return LocalPoolExecutor(workers, retries=retries)
 
 
-def _progress(total: int, enabled: bool):
+def _progress(label: str, total: int, enabled: bool):
     from tqdm import tqdm
 
-    return tqdm(total=total, disable=not enabled, unit="variant", file=sys.stderr, dynamic_ncols=True)
+    return tqdm(total=total, desc=label, disable=not enabled, unit="variant", file=sys.stderr, dynamic_ncols=True)
 
 
 def _build_stale_fmus(scenario: Scenario) -> None:
