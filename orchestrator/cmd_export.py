@@ -6,9 +6,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .build import ensure_fresh
 from .errors import UserError
-from .scenario import fmu_paths, load_scenario, parse_cli_value
+from .prebuild import build_fmus_named_by
+from .scenario import load_scenario, parse_cli_value
 from .ssp import write_ssp
 
 
@@ -26,7 +26,7 @@ def export_main(args) -> int:
         if not sep:
             raise UserError(f"--set {item}: expected INSTANCE.NAME=VALUE")
         overrides[name.strip()] = parse_cli_value(value.strip())
-    ensure_fresh(fmu_paths(args.scenario))  # the archive must carry FMUs built from today's blocks/
+    build_fmus_named_by(args.scenario)  # the archive must carry FMUs built from today's blocks/
     scenario = load_scenario(args.scenario, overrides)
     written = write_ssp(scenario, args.ssp)
     print(f"wrote {written}: {_count(scenario.components, 'component')}, {_count(scenario.connections, 'connection')}")

@@ -6,10 +6,10 @@ import sys
 import time
 from pathlib import Path
 
-from .build import ensure_fresh
 from .errors import ScenarioError
 from .master import run
-from .scenario import Scenario, fmu_paths, load_scenario, parse_cli_value
+from .prebuild import build_fmus_named_by
+from .scenario import Scenario, load_scenario, parse_cli_value
 
 
 def add_validate_arguments(parser) -> None:
@@ -64,14 +64,8 @@ def _load(args) -> Scenario:
             overrides[key.strip()] = parse_cli_value(value.strip())
     if problems:
         raise ScenarioError(problems)
-    _build_stale_fmus(args.scenario)
+    build_fmus_named_by(args.scenario)
     scenario = load_scenario(args.scenario, overrides)
     for line in scenario.warnings:
         print(f"warning: {line}", file=sys.stderr)
     return scenario
-
-
-def _build_stale_fmus(scenario_path: Path) -> None:
-    """Rebuild the scenario's FMUs that come from a blocks/ folder and are missing or stale."""
-    for fmu in ensure_fresh(fmu_paths(scenario_path)):
-        print(f"built {fmu}", file=sys.stderr)

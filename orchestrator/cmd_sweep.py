@@ -7,7 +7,8 @@ import time
 from pathlib import Path
 
 from .errors import UserError
-from .sweep import CACHE_FOLDER, load_sweep, run_sweep, sweep_fmu_paths
+from .prebuild import build_fmus_named_by
+from .sweep import CACHE_FOLDER, load_sweep, run_sweep
 
 
 def add_sweep_arguments(parser) -> None:
@@ -24,7 +25,7 @@ def add_sweep_arguments(parser) -> None:
 def sweep_main(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers {args.workers}: need at least 1 worker")
-    _build_stale_fmus(args.sweep)
+    build_fmus_named_by(args.sweep)
     sweep = load_sweep(args.sweep)
     started = time.perf_counter()
     try:
@@ -44,13 +45,3 @@ def sweep_main(args) -> int:
         print(f"{len(summary.failed)} of {len(summary.rows)} variants failed", file=sys.stderr)
         return 1
     return 0
-
-
-def _build_stale_fmus(sweep_path: Path) -> None:
-    """Build the scenario's FMUs from blocks/ if missing or stale, before validation reads them."""
-    try:
-        from .build import ensure_fresh
-    except ImportError:
-        return
-    for fmu in ensure_fresh(sweep_fmu_paths(sweep_path)):
-        print(f"built {fmu}", file=sys.stderr)

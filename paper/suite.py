@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from orchestrator.master import run
+from orchestrator.prebuild import build_fmus_named_by
 from orchestrator.scenario import load_scenario
 from orchestrator.sweep import load_sweep, run_sweep
 
@@ -64,6 +65,7 @@ def run_suite(suite: dict, suite_dir: Path, out: Path, quick: bool = False, work
     """Run the suite into `out` and return every claim with the total wall time."""
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
+    build_fmus_named_by(*(suite_dir / name for name in suite["figures"].values()))  # a fresh clone has none
     timings: list[str] = []
 
     def timed(label, fn, *args):
