@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import itertools
 import shutil
 import tempfile
 import zipfile
@@ -108,6 +109,42 @@ def _read_model_info(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
     return ModelInfo(path, md.guid, cs.modelIdentifier if cs else "", cs is not None, variables, feedthrough)
 
 
+# FMU log messages. fmpy's C proxy (it formats the variadic message) keeps ONE logger per process
+# in a static variable, so one logger that lives as long as the process serves every instance and
+# routes each message by the componentEnvironment that instance was given.
+_LOG_SINKS: dict[int, deque] = {}
+_sink_ids = itertools.count(1)
+
+
+def _log_to_sink(environment, _instance, status, _category, message) -> None:
+    sink = _LOG_SINKS.get(environment or 0)
+    if sink is not None and status >= WARNING:
+        sink.append((status, message.decode("utf-8", errors="replace").strip()))
+
+
+_PROCESS_LOGGER = fmi2CallbackFunctions()
+_PROCESS_LOGGER.logger = fmi2CallbackLoggerTYPE(_log_to_sink)
+_PROCESS_LOGGER.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+_PROCESS_LOGGER.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+addLoggerProxy(ctypes.byref(_PROCESS_LOGGER))  # now .logger is the C proxy, which calls _log_to_sink
+
+
+def _callbacks_for(sink: deque) -> fmi2CallbackFunctions:
+    """Callbacks whose log messages (Warning or worse) land in `sink`; release with _release_sink."""
+    sink_id = next(_sink_ids)
+    _LOG_SINKS[sink_id] = sink
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = _PROCESS_LOGGER.logger
+    callbacks.allocateMemory = _PROCESS_LOGGER.allocateMemory
+    callbacks.freeMemory = _PROCESS_LOGGER.freeMemory
+    callbacks.componentEnvironment = sink_id
+    return callbacks
+
+
+def _release_sink(callbacks: fmi2CallbackFunctions) -> None:
+    _LOG_SINKS.pop(callbacks.componentEnvironment or 0, None)
+
+
 class FmuInstance:
     """One co-simulation instance. Use as a context manager: the instance and its unzip folder are
     released on exit, whatever happened."""
@@ -123,24 +160,9 @@ class FmuInstance:
         self.time: float | None = None  # for error messages
         # what the FMU logged at Warning or worse, the "why" of a failure: (status, text), the last few
         self.messages: deque[tuple[int, str]] = deque(maxlen=20)
-        self._callbacks = self._logging_callbacks()
+        self._callbacks = _callbacks_for(self.messages)
 
     # ---- life cycle ------------------------------------------------------------------------
-    def _logging_callbacks(self) -> fmi2CallbackFunctions:
-        """FMI callbacks whose logger keeps the FMU's warnings and errors (fmpy's C proxy formats
-        the variadic message first); kept on self so ctypes does not free them mid-run."""
-
-        def logger(_env, _instance, status, _category, message):
-            if status >= WARNING:
-                self.messages.append((status, message.decode("utf-8", errors="replace").strip()))
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(callbacks))
-        return callbacks
-
     def __enter__(self) -> FmuInstance:
         return self
 
@@ -184,6 +206,7 @@ class FmuInstance:
         finally:
             self._instantiated = self._initialized = False
             self._slave = None
+            _release_sink(self._callbacks)
             if self._unzip_dir is not None:
                 shutil.rmtree(self._unzip_dir, ignore_errors=True)
                 self._unzip_dir = None
