@@ -24,13 +24,21 @@ DEG = 180 / np.pi
 NOMINAL = ChainParameters()
 
 
+FIG2_F, FIG2_WINDOW = 2.0, 5.0  # Hz driving frequency; s of steady state at the end of the run
+
+
+def steady_vx(result) -> float:
+    """Mean v_x (m/s) of the Fig. 2 run over whole periods of its last 5 s."""
+    return metrics.mean_over_periods(result.time, result["plant.vx"], FIG2_F, FIG2_WINDOW)
+
+
 def fig2(result, out: Path) -> list[Claim]:
     """Time responses to 30 uN*m at 2 Hz: steady means and amplitudes over the last 5 s."""
     t = result.time
     sig = {name: result[f"plant.{name}"] for name in ("phi1", "phi2", "theta_o", "vx", "vy")}
     figures.fig2_time_response(t, *sig.values(), path=out / "fig2_time_response.png")
-    f, window = 2.0, 5.0
-    vx = metrics.mean_over_periods(t, sig["vx"], f, window)
+    f, window = FIG2_F, FIG2_WINDOW
+    vx = steady_vx(result)
     vy = metrics.mean_over_periods(t, sig["vy"], f, window)
     a1 = metrics.fundamental(t, sig["phi1"], f, window).amplitude * DEG
     a2 = metrics.fundamental(t, sig["phi2"], f, window).amplitude * DEG

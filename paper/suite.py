@@ -82,9 +82,8 @@ def run_suite(suite: dict, suite_dir: Path, out: Path, quick: bool = False, work
     fig2_result = timed("Fig. 2 co-simulation", lambda: run(load_scenario(suite_dir / suite["figures"]["fig2"])))
     fig2_result.to_csv(out / "fig2_result.csv")
     claims = timed("Fig. 2", section3.fig2, fig2_result, out)
-    cosim_vx = float(next(c for c in claims if c.quantity.startswith("mean v_x")).here.split()[0])
     claims += timed("Fig. 3 (plain model)", section3.fig3, out)
-    claims += timed("Fig. 4 (averaging)", section3.fig4, out, cosim_vx)
+    claims += timed("Fig. 4 (averaging)", section3.fig4, out, section3.steady_vx(fig2_result))
     claims += section3.fig5(timed("Fig. 5 sweep", rows, "fig5"), out)
     claims += section3.fig6(timed("Fig. 6 sweep", rows, "fig6"), out)
     loop_rows = {label: timed(f"Fig. 7 sweep, {label}", rows, key) for label, key in
