@@ -59,10 +59,5 @@ class FirstOrder(Fmi2Slave):
     def _set_fmu_state(self, state):
         self.y, self.u, self.k, self.T, self.y_start = state
 
-    @staticmethod
-    def _fmu_state_to_bytes(state):
-        return pickle.dumps(state)
-
-    @staticmethod
-    def _fmu_state_from_bytes(data):
-        return pickle.loads(data)
+    _fmu_state_to_bytes = staticmethod(pickle.dumps)  # serialize: the same tuple, pickled
+    _fmu_state_from_bytes = staticmethod(pickle.loads)

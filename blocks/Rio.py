@@ -70,10 +70,5 @@ class Rio(Fmi2Slave):
         for name in DESCRIPTIONS:
             setattr(self, name, getattr(self._params, name))
 
-    @staticmethod
-    def _fmu_state_to_bytes(state):
-        return pickle.dumps(state)
-
-    @staticmethod
-    def _fmu_state_from_bytes(data):
-        return pickle.loads(data)
+    _fmu_state_to_bytes = staticmethod(pickle.dumps)  # serialize: the same tuple, pickled
+    _fmu_state_from_bytes = staticmethod(pickle.loads)

@@ -63,10 +63,5 @@ class Sine(Fmi2Slave):
     def _set_fmu_state(self, state):
         self.y, self.amplitude, self.f, self.phase, self.offset, self.startTime, self._omega = state
 
-    @staticmethod
-    def _fmu_state_to_bytes(state):
-        return pickle.dumps(state)
-
-    @staticmethod
-    def _fmu_state_from_bytes(data):
-        return pickle.loads(data)
+    _fmu_state_to_bytes = staticmethod(pickle.dumps)  # serialize: the same tuple, pickled
+    _fmu_state_from_bytes = staticmethod(pickle.loads)

@@ -129,10 +129,5 @@ class Swimmer(Fmi2Slave):
         for (name, _), value in zip(OUTPUTS, outputs, strict=True):
             setattr(self, name, value)
 
-    @staticmethod
-    def _fmu_state_to_bytes(state):
-        return pickle.dumps(state)
-
-    @staticmethod
-    def _fmu_state_from_bytes(data):
-        return pickle.loads(data)
+    _fmu_state_to_bytes = staticmethod(pickle.dumps)  # serialize: the same tuple, pickled
+    _fmu_state_from_bytes = staticmethod(pickle.loads)
