@@ -109,9 +109,10 @@ def _read_model_info(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
     return ModelInfo(path, md.guid, cs.modelIdentifier if cs else "", cs is not None, variables, feedthrough)
 
 
-# FMU log messages. fmpy's C proxy (it formats the variadic message) keeps ONE logger per process
-# in a static variable, so one logger that lives as long as the process serves every instance and
-# routes each message by the componentEnvironment that instance was given.
+# FMU log messages. fmpy's C proxy (it formats the variadic message) keeps ONE Python logger per
+# process in a static variable, which any addLoggerProxy call re-points. So one logger that lives as
+# long as the process serves every instance, routes each message by the componentEnvironment the
+# instance was given, and is re-armed before each instantiation (other code may have re-pointed it).
 _LOG_SINKS: dict[int, deque] = {}
 _sink_ids = itertools.count(1)
 
@@ -122,26 +123,32 @@ def _log_to_sink(environment, _instance, status, _category, message) -> None:
         sink.append((status, message.decode("utf-8", errors="replace").strip()))
 
 
-_PROCESS_LOGGER = fmi2CallbackFunctions()
-_PROCESS_LOGGER.logger = fmi2CallbackLoggerTYPE(_log_to_sink)
-_PROCESS_LOGGER.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-_PROCESS_LOGGER.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-addLoggerProxy(ctypes.byref(_PROCESS_LOGGER))  # now .logger is the C proxy, which calls _log_to_sink
+_SINK_LOGGER = fmi2CallbackLoggerTYPE(_log_to_sink)
+_ALLOCATE = fmi2CallbackAllocateMemoryTYPE(calloc)
+_FREE = fmi2CallbackFreeMemoryTYPE(free)
 
 
-def _callbacks_for(sink: deque) -> fmi2CallbackFunctions:
-    """Callbacks whose log messages (Warning or worse) land in `sink`; release with _release_sink."""
+def arm_log_proxy():
+    """Point fmpy's process-wide C proxy at our logger; returns the proxy function."""
+    probe = fmi2CallbackFunctions()
+    probe.logger = _SINK_LOGGER
+    addLoggerProxy(ctypes.byref(probe))  # sets the static logger; probe.logger becomes the proxy
+    return probe.logger
+
+
+def logging_callbacks(sink: deque) -> fmi2CallbackFunctions:
+    """FMI callbacks whose messages at Warning or worse land in `sink` as (status, text); any
+    fmpy host may use them. Release with release_logging_callbacks."""
     sink_id = next(_sink_ids)
     _LOG_SINKS[sink_id] = sink
     callbacks = fmi2CallbackFunctions()
-    callbacks.logger = _PROCESS_LOGGER.logger
-    callbacks.allocateMemory = _PROCESS_LOGGER.allocateMemory
-    callbacks.freeMemory = _PROCESS_LOGGER.freeMemory
+    callbacks.logger = arm_log_proxy()
+    callbacks.allocateMemory, callbacks.freeMemory = _ALLOCATE, _FREE
     callbacks.componentEnvironment = sink_id
     return callbacks
 
 
-def _release_sink(callbacks: fmi2CallbackFunctions) -> None:
+def release_logging_callbacks(callbacks: fmi2CallbackFunctions) -> None:
     _LOG_SINKS.pop(callbacks.componentEnvironment or 0, None)
 
 
@@ -160,7 +167,7 @@ class FmuInstance:
         self.time: float | None = None  # for error messages
         # what the FMU logged at Warning or worse, the "why" of a failure: (status, text), the last few
         self.messages: deque[tuple[int, str]] = deque(maxlen=20)
-        self._callbacks = _callbacks_for(self.messages)
+        self._callbacks = logging_callbacks(self.messages)
 
     # ---- life cycle ------------------------------------------------------------------------
     def __enter__(self) -> FmuInstance:
@@ -180,6 +187,7 @@ class FmuInstance:
             raise FmiError("load", "failed", self.name, None, str(exc)) from None
         self._raw = self._slave._functions  # the bare ctypes functions fmpy loaded (argtypes set)
         try:
+            arm_log_proxy()
             self._slave.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception as exc:
             raise FmiError("fmi2Instantiate", "failed", self.name, None, str(exc)) from None
@@ -206,7 +214,7 @@ class FmuInstance:
         finally:
             self._instantiated = self._initialized = False
             self._slave = None
-            _release_sink(self._callbacks)
+            release_logging_callbacks(self._callbacks)
             if self._unzip_dir is not None:
                 shutil.rmtree(self._unzip_dir, ignore_errors=True)
                 self._unzip_dir = None

@@ -7,29 +7,21 @@ import math
 import re
 import subprocess
 import sys
+from collections import deque
 from contextlib import contextmanager
-from ctypes import byref
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Slave,
-    calloc,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-    free,
-)
-from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
 from blocks.chain_dynamics import LinkChain
 from blocks.rio_dynamics import RioParameters, rio_output, rio_rhs
+from orchestrator.fmi import logging_callbacks, release_logging_callbacks
 
 BIN = Path(sys.executable).parent
 BLOCKS = ("Sine", "FirstOrder", "Rio", "Swimmer")
@@ -41,19 +33,19 @@ class Slave:
     def __init__(self, fmu: Path, unzipped: Path, instance: str = "block"):
         md = read_model_description(str(fmu))
         self.variables = {v.name: v for v in md.modelVariables}
-        self.messages: list[str] = []
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(self._callbacks))
+        # fmpy's C log proxy keeps one process-wide logger: a per-instance Python callback would
+        # dangle once this object is gone, so use the process-lived one of the FMI layer
+        self._log: deque[tuple[int, str]] = deque()
+        self._callbacks = logging_callbacks(self._log)
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipped),
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance)
         self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         self.fatal = False
 
-    def _log(self, env, instance, status, category, message):
-        self.messages.append(message.decode())
+    @property
+    def messages(self) -> list[str]:
+        """What the FMU logged at Warning or worse."""
+        return [text for _, text in self._log]
 
     def initialize(self, start_time: float = 0.0, **parameters) -> None:
         self.fmu.setupExperiment(startTime=start_time)
@@ -83,6 +75,7 @@ class Slave:
         if not self.fatal:  # after fmi2Fatal only fmi2FreeInstance is allowed
             self.fmu.terminate()
         self.fmu.freeInstance()
+        release_logging_callbacks(self._callbacks)
 
 
 @pytest.fixture(scope="module")
