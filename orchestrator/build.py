@@ -33,7 +33,7 @@ from .errors import BuildError, UserError
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 BUILD_OPTIONS = ("--handle-state", "--serialize-state", "--no-external-tool")
-RECIPE = "3"  # change when the archive normalisation below changes: every FMU becomes stale
+RECIPE = "5"  # change when the archive normalisation below changes: every FMU becomes stale
 REQUIREMENTS = "requirements.txt"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold
 # pythonfmu's binary finds the slave class with this pattern (PySlaveInstance.cpp, findClassName)
@@ -211,9 +211,69 @@ def _declare_dependencies(xml: bytes, block: Block) -> bytes:
     return OUTPUT_UNKNOWN.sub(dependencies, xml)
 
 
+# a Real variable whose description ends in "[unit]" (optionally followed by a remark in
+# parentheses) gets that unit; "[1]" means dimensionless and gets none
+REAL_WITH_DESCRIPTION = re.compile(
+    rb'(<ScalarVariable [^>]*description="[^"]*\[([^\]"]+)\][^"]*"[^>]*>\s*<Real)(?![^>]*unit=)')
+# SI symbols as exponents of FMI 2.0 base units (kg, m, s, A, K, mol, cd, rad)
+SI_SYMBOLS = {"kg": {"kg": 1}, "g": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "A": {"A": 1}, "K": {"K": 1},
+              "mol": {"mol": 1}, "cd": {"cd": 1}, "rad": {"rad": 1}, "Hz": {"s": -1},
+              "N": {"kg": 1, "m": 1, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3}}
+SI_FACTORS = {"g": 1e-3}
+FACTOR = re.compile(r"([A-Za-z]+)(-?\d*)")
+COSIMULATION_ELEMENT = re.compile(rb"(\n(\s*)<CoSimulation [^>]*/>)")
+
+
+def _declare_units(xml: bytes) -> bytes:
+    """FMI units from the descriptions (pythonfmu's Real has no unit attribute), with the
+    <UnitDefinitions> that FMI 2.0 requires for every unit used."""
+    units: list[bytes] = []
+
+    def with_unit(match: re.Match) -> bytes:
+        unit = match.group(2).strip()
+        if unit == b"1":
+            return match.group(0)
+        if unit not in units:
+            units.append(unit)
+        return match.group(1) + b' unit="' + unit + b'"'
+
+    xml = REAL_WITH_DESCRIPTION.sub(with_unit, xml)
+    if not units:
+        return xml
+
+    def definitions(match: re.Match) -> bytes:
+        indent = match.group(2)
+        inner = b"".join(b"\n" + indent + b"\t" + _unit_element(u.decode()).encode() for u in sorted(units))
+        return match.group(1) + b"\n" + indent + b"<UnitDefinitions>" + inner + b"\n" + indent + b"</UnitDefinitions>"
+
+    return COSIMULATION_ELEMENT.sub(definitions, xml, count=1)
+
+
+def _unit_element(unit: str) -> str:
+    """<Unit> with its <BaseUnit> exponents when every factor of "a.b/(c.d)" is a known symbol."""
+    exponents: dict[str, int] = {}
+    factor = 1.0
+    numerator, _, denominator = unit.partition("/")
+    for part, sign in ((numerator, 1), (denominator.strip("()"), -1)):
+        for token in filter(None, part.split(".")):
+            match = FACTOR.fullmatch(token)
+            if token == "1":
+                continue
+            if not match or match.group(1) not in SI_SYMBOLS:
+                return f'<Unit name="{unit}"/>'
+            power = sign * int(match.group(2) or 1)
+            factor *= SI_FACTORS.get(match.group(1), 1.0) ** power
+            for base, exponent in SI_SYMBOLS[match.group(1)].items():
+                exponents[base] = exponents.get(base, 0) + exponent * power
+    attributes = "".join(f' {base}="{e}"' for base, e in exponents.items() if e)
+    if factor != 1.0:
+        attributes += f' factor="{factor:g}"'
+    return f'<Unit name="{unit}"><BaseUnit{attributes}/></Unit>'
+
+
 def _normalise(raw: Path, target: Path, block: Block) -> None:
     """Rewrite pythonfmu's archive: our GUID, no timestamp, declared dependencies, sorted entries,
-    fixed dates and modes."""
+    fixed dates and modes, units from the descriptions."""
     with zipfile.ZipFile(raw) as source, zipfile.ZipFile(target, "w") as out:
         for name in sorted(source.namelist()):
             data = source.read(name)
@@ -222,6 +282,7 @@ def _normalise(raw: Path, target: Path, block: Block) -> None:
                 data = DATE_ATTRIBUTE.sub(b"", data, count=1)
                 if block.feedthrough is not None:
                     data = _declare_dependencies(data, block)
+                data = _declare_units(data)
                 if not found:
                     raise BuildError(f"{raw.name}: modelDescription.xml has no guid attribute")
             info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
