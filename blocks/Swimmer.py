@@ -82,7 +82,7 @@ class Swimmer(Fmi2Slave):
     def _build(self, params):
         self._params = params
         self._chain = LinkChain(params)
-        self._advance = Rk4Integrator(self._chain).advance
+        self._advance = Rk4Integrator(self._chain).advance_values  # on tuples of floats
 
     def exit_initialization_mode(self):
         params = self._parameters()
@@ -90,8 +90,8 @@ class Swimmer(Fmi2Slave):
         if problems:
             refuse(self, problems)
         self._build(params)
-        self._state = self._chain.rest_state()
-        self._publish(self._state.tolist())
+        self._state = tuple(self._chain.rest_state().tolist())
+        self._publish(self._state)
 
     def _publish(self, s):
         """Set the outputs from the state [theta1..3, theta_dot1..3, vx, vy, x, y] (C theta = phi)."""
@@ -103,19 +103,17 @@ class Swimmer(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         state = self._advance(self._state, self.u, step_size)
-        values = state.tolist()
-        if not math.isfinite(sum(values)):
+        if not math.isfinite(sum(state)):
             self.log(f"{self.instance_name}: state not finite at t = {current_time + step_size} s", Fmi2Status.discard)
             return False
         self._state = state
-        self._publish(values)
+        self._publish(state)
         return True
 
-    # Whole state: parameters, the state vector (copied: the master may keep it), input and outputs.
+    # Whole state: parameters, the state (an immutable tuple), input and outputs.
     def _get_fmu_state(self):
-        state = None if self._state is None else self._state.copy()
         parameters = tuple(getattr(self, name) for name in PARAMETER_NAMES)
-        return (parameters, self._params, state, self.u, tuple(getattr(self, name) for name, _ in OUTPUTS))
+        return (parameters, self._params, self._state, self.u, tuple(getattr(self, name) for name, _ in OUTPUTS))
 
     def _set_fmu_state(self, saved):
         parameters, params, state, self.u, outputs = saved
@@ -125,7 +123,7 @@ class Swimmer(Fmi2Slave):
             self._params = self._chain = self._advance = None
         elif params != self._params:  # saved by another instance (deserialized)
             self._build(params)
-        self._state = None if state is None else state.copy()
+        self._state = state
         for (name, _), value in zip(OUTPUTS, outputs, strict=True):
             setattr(self, name, value)
 

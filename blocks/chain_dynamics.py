@@ -248,30 +248,75 @@ class AveragedSwim:
         return float(np.degrees((lag + np.pi) % (2 * np.pi) - np.pi))
 
 
+def _terms(coefficients: np.ndarray, names: list[str]) -> str:
+    """'c0*x0 + c1*x1 ...' over the non-zero coefficients (repr keeps every bit of each float)."""
+    terms = [f"{float(c)!r}*{name}" for c, name in zip(coefficients, names) if c != 0.0]
+    return " + ".join(terms) or "0.0"
+
+
+def rk4_step_source(chain: LinkChain) -> str:
+    """Python source of `rk4_step(x0, ..., u, h) -> tuple`: one classical RK4 step of `chain.rhs`
+    written out as straight-line float arithmetic with the model's matrices as literals.
+
+    Why: for a 10-state chain, numpy's per-call overhead (~0.5 us a call, ~50 calls per step)
+    dominates; the same arithmetic on Python floats is ~3.5x faster, and this is the hot path of
+    every co-simulation. The formulas are those of `LinkChain.derivative`, term by term.
+    """
+    n, N = chain.n, chain.state_size
+    x = [f"x{i}" for i in range(N)]
+    ivx, ivy = 2 * n, 2 * n + 1
+    lines = [f"def derivative({', '.join(x)}, u):"]
+    for k, row in enumerate(chain._W):  # p = [Lambda theta; J^-1 Lambda theta; c_o . theta]
+        lines.append(f"    p{k} = {_terms(row[:n], x[:n])}")
+    for i in range(N):
+        rhs = _terms(chain._A[i], x)
+        if chain._b[i] != 0.0:
+            rhs += f" + {float(chain._b[i])!r}*u"
+        if n <= i < 2 * n:
+            rhs += f" - x{ivx}*p{i}"  # -J^-1 Lambda theta v_x
+        if i == ivx:
+            thrust = " + ".join(f"p{j}*x{n + j}" for j in range(n))
+            drag = " + ".join(f"{float(chain.c_o[j])!r}*x{j}*x{j}" for j in range(n))
+            rhs += f" + (x{ivy}*p{2 * n} - ({thrust}) - x{ivx}*({drag}))*{1.0 / chain.m!r}"
+        if i == ivy:
+            rhs += f" + p{2 * n}*x{ivx}*{1.0 / chain.m!r}"
+        lines.append(f"    d{i} = {rhs}")
+    lines.append(f"    return ({', '.join(f'd{i}' for i in range(N))},)")
+
+    def stage(name: str, point: str) -> str:
+        return f"    {', '.join(f'{name}{i}' for i in range(N))}, = derivative({point}, u)"
+
+    lines += ["", f"def rk4_step({', '.join(x)}, u, h):", "    half = 0.5 * h", "    sixth = h / 6.0",
+              stage("a", ", ".join(x)),
+              stage("b", ", ".join(f"x{i} + half*a{i}" for i in range(N))),
+              stage("c", ", ".join(f"x{i} + half*b{i}" for i in range(N))),
+              stage("e", ", ".join(f"x{i} + h*c{i}" for i in range(N))),
+              f"    return ({', '.join(f'x{i} + sixth*(a{i} + 2.0*(b{i} + c{i}) + e{i})' for i in range(N))},)"]
+    return "\n".join(lines) + "\n"
+
+
 class Rk4Integrator:
     """Fixed-step classical RK4 with the torque held over each communication step.
 
-    Substeps never exceed max_substep, so any communication step is integrated accurately.
+    Substeps never exceed max_substep, so any communication step is integrated accurately. The
+    step itself is generated code (`rk4_step_source`); `advance_values` works on tuples of floats
+    (the FMU keeps its state so), `advance` on numpy arrays.
     """
 
     def __init__(self, chain: LinkChain, max_substep: float = 1e-3):
         self.chain = chain
         self.max_substep = max_substep
+        namespace: dict = {}
+        exec(compile(rk4_step_source(chain), f"<rk4 step of a {chain.n}-link chain>", "exec"), namespace)
+        self._rk4_step = namespace["rk4_step"]
+        self.derivative_values = namespace["derivative"]  # (x0, ..., u) -> tuple, = chain.rhs
+
+    def advance_values(self, state: tuple[float, ...], u: float, h: float) -> tuple[float, ...]:
+        steps = max(1, math.ceil(h / self.max_substep - 1e-9))
+        dt, step, x = h / steps, self._rk4_step, state
+        for _ in range(steps):
+            x = step(*x, u, dt)
+        return x
 
     def advance(self, state: np.ndarray, u: float, h: float) -> np.ndarray:
-        steps = max(1, math.ceil(h / self.max_substep - 1e-9))
-        dt = h / steps
-        half, sixth = 0.5 * dt, dt / 6.0
-        f, bu = self.chain.derivative, self.chain.input_term(u)
-        x = state
-        for _ in range(steps):  # the hot path of every co-simulation: few numpy calls, in place
-            k1 = f(x, bu)
-            k2 = f(x + half * k1, bu)
-            k3 = f(x + half * k2, bu)
-            k4 = f(x + dt * k3, bu)
-            k2 += k3
-            k2 *= 2.0
-            k2 += k1
-            k2 += k4
-            x = x + sixth * k2
-        return x
+        return np.array(self.advance_values(tuple(state.tolist()), u, h))

@@ -153,3 +153,24 @@ def test_bad_parameters_are_named():
         LinkChain(ChainParameters(masses=(1e-4, -1.0, 1e-4)))
     with pytest.raises(ValueError, match="length must be finite"):
         LinkChain(ChainParameters(length=float("nan")))
+
+
+@pytest.mark.parametrize("masses", [None, mass_perturbation(0.3), (3e-4, 2e-4, 4e-4, 3e-4)])
+def test_generated_rk4_step_is_classical_rk4_of_the_rhs(masses):
+    chain = LinkChain(ChainParameters() if masses is None else ChainParameters(masses=masses))
+    rng = np.random.default_rng(7)
+
+    def rk4(x, u, h):  # the textbook scheme on the readable numpy right-hand side
+        k1 = chain.rhs(x, u)
+        k2 = chain.rhs(x + h / 2 * k1, u)
+        k3 = chain.rhs(x + h / 2 * k2, u)
+        k4 = chain.rhs(x + h * k3, u)
+        return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    integrator = Rk4Integrator(chain, max_substep=1e-3)
+    for h in (1e-4, 1e-3, 2.5e-3):  # 2.5 ms: three substeps of 0.8333 ms
+        x = rng.normal(scale=0.3, size=chain.state_size)
+        expected = x
+        for _ in range(math.ceil(h / 1e-3 - 1e-9)):
+            expected = rk4(expected, 2e-5, h / math.ceil(h / 1e-3 - 1e-9))
+        np.testing.assert_allclose(integrator.advance(x, 2e-5, h), expected, rtol=1e-12, atol=1e-15)
