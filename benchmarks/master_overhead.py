@@ -138,34 +138,49 @@ def fig2_against_solve_ivp(scenario: Scenario) -> float:
     chain = LinkChain()
     stop = scenario.experiment.stop
 
-    def monolithic(rtol: float):
-        return solve_ivp(lambda t, x: chain.rhs(x, amplitude * math.sin(omega * t)), (0.0, stop),
-                         chain.rest_state(), method="RK45", rtol=rtol, atol=rtol * 1e-3, dense_output=True)
+    generated = Rk4Integrator(chain).derivative_values  # the same equations as generated float code
+
+    def monolithic(rtol: float, fast: bool = False):
+        rhs = ((lambda t, x: generated(*x.tolist(), amplitude * math.sin(omega * t))) if fast
+               else (lambda t, x: chain.rhs(x, amplitude * math.sin(omega * t))))
+        return solve_ivp(rhs, (0.0, stop), chain.rest_state(), method="RK45", rtol=rtol, atol=rtol * 1e-3,
+                         dense_output=True)
 
     def mean_vx(solution) -> float:
         t = np.linspace(stop - 5.0, stop, 5001)
         return float(solution.sol(t)[2 * chain.n].mean())
 
     def physics_alone():  # the Swimmer block's own integrator over the same grid, no FMI at all
-        integrator, state, h = Rk4Integrator(chain), chain.rest_state(), scenario.experiment.step
+        integrator, state, h = Rk4Integrator(chain), tuple(chain.rest_state().tolist()), scenario.experiment.step
         for k in range(scenario.experiment.n_steps):
-            state = integrator.advance(state, amplitude * math.sin(omega * (k + 1) * h), h)
+            state = integrator.advance_values(state, amplitude * math.sin(omega * (k + 1) * h), h)
 
     reference = mean_vx(monolithic(1e-10))
     physics_time = best(physics_alone)
     ivp_time = best(lambda: monolithic(1e-6))
+    ivp_fast_time = best(lambda: monolithic(1e-6, fast=True))
     cosim_time = best(lambda: run(scenario))
     result = run(scenario)
     cosim_vx = float(result["plant.vx"][result.time >= stop - 5.0].mean())
     ivp_vx = mean_vx(monolithic(1e-6))
     print(f"fig2 10 s: co-simulation {cosim_time:.3f} s, solve_ivp RK45 rtol 1e-6 {ivp_time:.3f} s, "
           f"ratio {cosim_time / ivp_time:.2f} (target <= 3)")
+    print(f"  against solve_ivp on the generated float right-hand side ({ivp_fast_time:.3f} s): "
+          f"ratio {cosim_time / ivp_fast_time:.2f}")
     print(f"  of which the Swimmer's RK4 alone (blocks.chain_dynamics.Rk4Integrator, no FMI): {physics_time:.3f} s; "
           f"FMI calls and master: {cosim_time - physics_time:.3f} s")
     print(f"  mean v_x last 5 s: reference {reference:.6f}, co-simulation {cosim_vx:.6f} "
           f"({abs(cosim_vx / reference - 1):.1e} rel.), solve_ivp {ivp_vx:.6f} "
           f"({abs(ivp_vx / reference - 1):.1e} rel.)")
-    return cosim_time / ivp_time
+    # strictly equal accuracy: the loosest rtol at which solve_ivp is still as close as the co-simulation
+    cosim_error = abs(cosim_vx / reference - 1)
+    for rtol in (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6):
+        if abs(mean_vx(monolithic(rtol, fast=True)) / reference - 1) <= cosim_error:
+            loose_time = best(lambda rtol=rtol: monolithic(rtol, fast=True))
+            print(f"  at equal error ({cosim_error:.1e}): solve_ivp needs only rtol {rtol:g} on the generated "
+                  f"right-hand side, {loose_time:.3f} s: ratio {cosim_time / loose_time:.2f}")
+            break
+    return cosim_time / min(ivp_time, ivp_fast_time)
 
 
 def main() -> None:
