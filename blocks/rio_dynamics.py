@@ -53,14 +53,19 @@ def rio_output(state, p: RioParameters) -> float:
 
 
 def rio_advance(state, y: float, h: float, p: RioParameters):
-    """RK4 over one communication step h with y held; substeps <= min(1 ms, 0.1/w_o)."""
+    """RK4 over one communication step h with y held; substeps <= min(1 ms, 0.1/w_o).
+    Written out on four floats: this is the Rio FMU's hot path."""
     steps = max(1, math.ceil(h / min(1e-3, 0.1 / p.omega_o) - 1e-9))
     dt = h / steps
-    x = tuple(state)
+    half, sixth = 0.5 * dt, dt / 6.0
+    x1, x2, x3, x4 = state
     for _ in range(steps):
-        k1 = rio_rhs(x, y, p)
-        k2 = rio_rhs([a + 0.5 * dt * b for a, b in zip(x, k1)], y, p)
-        k3 = rio_rhs([a + 0.5 * dt * b for a, b in zip(x, k2)], y, p)
-        k4 = rio_rhs([a + dt * b for a, b in zip(x, k3)], y, p)
-        x = tuple(a + dt / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4))
-    return x
+        a1, a2, a3, a4 = rio_rhs((x1, x2, x3, x4), y, p)
+        b1, b2, b3, b4 = rio_rhs((x1 + half * a1, x2 + half * a2, x3 + half * a3, x4 + half * a4), y, p)
+        c1, c2, c3, c4 = rio_rhs((x1 + half * b1, x2 + half * b2, x3 + half * b3, x4 + half * b4), y, p)
+        d1, d2, d3, d4 = rio_rhs((x1 + dt * c1, x2 + dt * c2, x3 + dt * c3, x4 + dt * c4), y, p)
+        x1 += sixth * (a1 + 2.0 * (b1 + c1) + d1)
+        x2 += sixth * (a2 + 2.0 * (b2 + c2) + d2)
+        x3 += sixth * (a3 + 2.0 * (b3 + c3) + d3)
+        x4 += sixth * (a4 + 2.0 * (b4 + c4) + d4)
+    return (x1, x2, x3, x4)
