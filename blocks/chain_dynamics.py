@@ -186,8 +186,10 @@ class LinkChain:
 
     def transfer(self, omega: np.ndarray | float, vx: float = 0.0) -> np.ndarray:
         """P(jw) = B^T (K - J w^2 + j w D)^-1 B, the torque-to-phi1 transfer (rad/(N*m))."""
-        omega = np.atleast_1d(np.asarray(omega, dtype=float))
-        return np.array([self.B @ self.phasor(w, vx) for w in omega])
+        omega = np.atleast_1d(np.asarray(omega, dtype=float))[:, None, None]
+        dyn = self.stiffness(vx) - self.J * omega**2 + 1j * omega * self.D  # one matrix per frequency
+        rhs = np.broadcast_to(self.B.astype(complex), (len(omega), self.n))[..., None]
+        return (np.linalg.solve(dyn, rhs)[..., 0] @ self.B)
 
     def undamped_resonances(self) -> np.ndarray:
         """Non-zero natural frequencies (Hz) of the chain without fluid, ascending."""
