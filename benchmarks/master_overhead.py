@@ -32,6 +32,7 @@ sys.path.insert(0, str(ROOT))
 from blocks.chain_dynamics import LinkChain, Rk4Integrator  # noqa: E402
 from orchestrator.fmi import read_model_info  # noqa: E402
 from orchestrator.master import run  # noqa: E402
+from orchestrator.prebuild import build_fmus_named_by  # noqa: E402
 from orchestrator.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
 from tests.fixtures.test_fmus import build_test_fmus  # noqa: E402
 
@@ -185,14 +186,7 @@ def fig2_against_solve_ivp(scenario: Scenario) -> float:
 
 def main() -> None:
     compare_overhead("integrator pair (test FMUs)", integrator_pair(), 2_000, 40_000)
-    try:
-        from orchestrator.build import ensure_fresh
-    except ImportError:
-        ensure_fresh = None
-    if ensure_fresh is not None:
-        from orchestrator.scenario import fmu_paths
-
-        ensure_fresh(fmu_paths(FIG2))
+    build_fmus_named_by(FIG2)
     fig2 = load_scenario(FIG2)
     compare_overhead("fig2 Sine -> Swimmer", fig2, 500, 5_000)
     fig2_against_solve_ivp(fig2)

@@ -62,13 +62,15 @@ class Rio(Fmi2Slave):
         return True
 
     # Whole state: oscillator states, input, output and parameters (tuples and a frozen dataclass).
+    # The parameter values as set (before initialization they may differ from _params).
     def _get_fmu_state(self):
-        return (self._params, self._state, self.u, self.y)
+        parameters = tuple(getattr(self, name) for name in DESCRIPTIONS)
+        return (parameters, self._params, self._state, self.u, self.y)
 
     def _set_fmu_state(self, state):
-        self._params, self._state, self.u, self.y = state
-        for name in DESCRIPTIONS:
-            setattr(self, name, getattr(self._params, name))
+        parameters, self._params, self._state, self.u, self.y = state
+        for name, value in zip(DESCRIPTIONS, parameters, strict=True):
+            setattr(self, name, value)
 
     _fmu_state_to_bytes = staticmethod(pickle.dumps)  # serialize: the same tuple, pickled
     _fmu_state_from_bytes = staticmethod(pickle.loads)

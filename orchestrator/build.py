@@ -297,8 +297,11 @@ def build_block(block: Block, out_dir: Path, force: bool = False) -> BuildOutcom
     guid = block.guid
     if not force and fmu_guid(target) == guid:
         return BuildOutcome(block.name, target, built=False)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=".build-", dir=out_dir))
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        work = Path(tempfile.mkdtemp(prefix=".build-", dir=out_dir))
+    except OSError as exc:
+        raise UserError(f"{out_dir}: cannot create the output folder: {exc.strerror or exc}") from None
     try:
         raw_dir, staged = work / "pythonfmu", work / target.name
         raw_dir.mkdir()

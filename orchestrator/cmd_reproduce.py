@@ -11,6 +11,7 @@ import tomllib
 from pathlib import Path
 
 from .errors import UserError
+from .output_dir import ensure_output_dir
 
 DEFAULT_SUITE = Path(__file__).resolve().parents[1] / "scenarios" / "paper_suite.toml"
 
@@ -45,5 +46,6 @@ def reproduce_main(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers must be >= 1, got {args.workers}")
     suite, function = load_suite(args.suite)
-    return function(suite, args.suite.resolve().parent, args.out, quick=args.quick, workers=args.workers,
+    out = ensure_output_dir(args.out)
+    return function(suite, args.suite.resolve().parent, out, quick=args.quick, workers=args.workers,
                     progress=not args.no_progress)

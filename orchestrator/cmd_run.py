@@ -6,8 +6,9 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import ScenarioError
+from .errors import ScenarioError, UserError
 from .master import run
+from .output_dir import ensure_output_dir
 from .prebuild import build_fmus_named_by
 from .scenario import Scenario, load_scenario, parse_cli_value
 
@@ -34,10 +35,14 @@ def validate_main(args) -> int:
 
 def run_main(args) -> int:
     scenario = _load(args)
+    ensure_output_dir(args.out)
     started = time.perf_counter()
     result = run(scenario)
     seconds = time.perf_counter() - started
-    csv = result.to_csv(args.out / "result.csv")
+    try:
+        csv = result.to_csv(args.out / "result.csv")
+    except OSError as exc:
+        raise UserError(f"{args.out / 'result.csv'}: cannot write: {exc.strerror or exc}") from None
     if not args.no_plot and len(result) > 1:
         from .plot import plot_result  # matplotlib only when a plot is wanted
 

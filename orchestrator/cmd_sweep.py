@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from .errors import UserError
+from .output_dir import ensure_output_dir
 from .prebuild import build_fmus_named_by
 from .sweep import CACHE_FOLDER, load_sweep, run_sweep
 
@@ -29,7 +30,8 @@ def sweep_main(args) -> int:
     sweep = load_sweep(args.sweep)
     started = time.perf_counter()
     try:
-        summary = run_sweep(sweep, args.out, workers=args.workers, dask=args.dask, progress=not args.no_progress)
+        summary = run_sweep(sweep, ensure_output_dir(args.out), workers=args.workers, dask=args.dask,
+                            progress=not args.no_progress)
     except KeyboardInterrupt:
         print(f"interrupted: finished variants are kept in {args.out / CACHE_FOLDER}; "
               "run the same command again to resume", file=sys.stderr)

@@ -125,9 +125,10 @@ def _key_of_marker(name: str) -> str:
 def _run_marked(fn: Callable, markers: Path, key: str, job: Any) -> Any:
     marker = markers / _marker_name(key)
     marker.touch()
-    result = fn(job)
-    marker.unlink()
-    return result
+    try:
+        return fn(job)
+    finally:  # only a worker that dies mid-job leaves its marker behind
+        marker.unlink(missing_ok=True)
 
 
 class DaskExecutor:

@@ -60,9 +60,12 @@ class Expression:
 
     def evaluate(self, values: Mapping[str, float]) -> float:
         try:
-            result = float(self._eval(self._body, values))
+            value = self._eval(self._body, values)
         except (ArithmeticError, ValueError) as exc:
             raise ExpressionError(f"cannot evaluate: {exc}") from None
+        if isinstance(value, complex):  # e.g. a negative number to a fractional power
+            raise ExpressionError(f"evaluates to the complex number {value:g}")
+        result = float(value)
         if not math.isfinite(result):
             raise ExpressionError(f"evaluates to {result}")
         return result

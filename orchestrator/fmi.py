@@ -179,7 +179,10 @@ class FmuInstance:
     def open(self, start: float, stop: float) -> None:
         self.time = start
         self._unzip_dir = tempfile.mkdtemp(prefix=f"fmu-{self.name}-")
-        extract(str(self.model.path), unzipdir=self._unzip_dir)
+        try:
+            extract(str(self.model.path), unzipdir=self._unzip_dir)
+        except (OSError, zipfile.BadZipFile) as exc:  # changed or damaged since validation read it
+            raise FmiError("extract", "failed", self.name, None, f"{self.model.path}: {exc}") from None
         try:
             self._slave = FMU2Slave(guid=self.model.guid, unzipDirectory=self._unzip_dir,
                                     modelIdentifier=self.model.model_identifier, instanceName=self.name)

@@ -177,7 +177,8 @@ def phase_lag(time, signal, reference, frequency: float | None = None, window: f
 
 
 class Periodicity(NamedTuple):
-    """Cycle-to-cycle relative spread (max - min over mean) of the period and the peak height."""
+    """Cycle-to-cycle spread of the period (max - min over the mean period) and of the peak height
+    (max - min over the half peak-to-peak of the signal)."""
 
     cycles: int
     period_spread: float

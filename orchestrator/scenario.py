@@ -439,10 +439,8 @@ class _Validator:
             problem, interval = typed_value("Real", interval)
             if problem:
                 self.problem("record.interval", problem, line)
-            elif interval < experiment.step or abs(interval / experiment.step - round(interval / experiment.step)) \
-                    > 1e-9 * interval / experiment.step:
-                self.problem("record.interval", f"{interval:g} s must be a whole multiple of the step "
-                             f"({experiment.step:g} s)", line)
+            elif problem := record_interval_problem(interval, experiment.step):
+                self.problem("record.interval", problem, line)
         return variables, interval
 
     def recorded(self, dotted: str, components: dict[str, Component], line: int | None) -> None:
@@ -466,14 +464,26 @@ def with_article(word: str) -> str:
     return f"an {word}" if word[0] in "aeiou" else f"a {word}"
 
 
+def record_interval_problem(interval: float, step: float) -> str | None:
+    """Why a recording interval does not fit the communication step, or None."""
+    ratio = interval / step
+    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+        return f"{interval:g} s must be a whole multiple of the step ({step:g} s)"
+    return None
+
+
 def typed_value(fmi_type: str, value: Any) -> tuple[str | None, Any]:
     """(problem or None, the value converted for the FMI setter of `fmi_type`)."""
     if fmi_type == "Real":
         if isinstance(value, bool) or not isinstance(value, int | float):
             return f"must be a number, got {value!r}", None
-        if not math.isfinite(value):
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond the range of a double
+            return f"is out of the range of a Real, got {str(value)[:20]}...", None
+        if not math.isfinite(number):
             return f"must be finite, got {value!r}", None
-        return None, float(value)
+        return None, number
     if fmi_type in ("Integer", "Enumeration"):
         if isinstance(value, bool) or not isinstance(value, int):
             return f"must be an integer, got {value!r}", None

@@ -76,7 +76,6 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, workers: int | None = None, das
     """Run every variant not already in OUT/.sweep-cache, write OUT/summary.csv, return the summary.
     A variant's own failure is recorded in its row; the sweep goes on."""
     out_dir = Path(out_dir)
-    _build_stale_fmus(sweep.scenario)
     cache = SweepCache(out_dir / CACHE_FOLDER)
     digests = {name: file_digest(c.fmu) for name, c in sweep.scenario.components.items()}
     records: dict[str, dict[str, Any]] = {}
@@ -132,12 +131,3 @@ def _progress(label: str, total: int, enabled: bool):
     from tqdm import tqdm
 
     return tqdm(total=total, desc=label, disable=not enabled, unit="variant", file=sys.stderr, dynamic_ncols=True)
-
-
-def _build_stale_fmus(scenario: Scenario) -> None:
-    try:
-        from .build import ensure_fresh
-    except ImportError:
-        return
-    for fmu in ensure_fresh([c.fmu for c in scenario.components.values()]):
-        print(f"built {fmu}", file=sys.stderr)

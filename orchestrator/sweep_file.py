@@ -20,7 +20,15 @@ import numpy as np
 
 from .errors import ScenarioError
 from .expressions import CONSTANTS, Expression, ExpressionError
-from .scenario import ALGORITHMS, STEP_TOLERANCE, Experiment, Scenario, load_scenario, suggestion
+from .scenario import (
+    ALGORITHMS,
+    STEP_TOLERANCE,
+    Experiment,
+    Scenario,
+    load_scenario,
+    record_interval_problem,
+    suggestion,
+)
 from .sweep_variant import Metric
 
 TOP_KEYS = ("description", "scenario", "vary", "derive", "constants", "metrics", "experiment")
@@ -287,6 +295,8 @@ class _Validator:
         elif abs(steps - round(steps)) > STEP_TOLERANCE * steps:
             self.problem("experiment", f"stop - start = {stop - start:g} s is not a whole number of steps of "
                          f"{step:g} s", line)
+        elif scenario.record_interval and (problem := record_interval_problem(scenario.record_interval, step)):
+            self.problem("experiment.step", f"the scenario's [record] interval {problem}", line)
         return dataclasses.replace(scenario, experiment=Experiment(**values))
 
     def settable(self, scenario: Scenario, names: list[str]) -> None:
