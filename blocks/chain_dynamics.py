@@ -134,17 +134,13 @@ class LinkChain:
         self._W = np.vstack([self.Lambda, self.J_inv @ self.Lambda, self.c_o[None, :]])
 
     def rhs(self, state: np.ndarray, u: float) -> np.ndarray:
-        """Time derivative of the state under joint-1 torque u (N*m), eq. (1)."""
-        return self.derivative(state, self._b * u)
-
-    def derivative(self, state: np.ndarray, bu: np.ndarray) -> np.ndarray:
-        """rhs with the input term b u given: integrators compute it once per held input."""
+        """Time derivative of the state under joint-1 torque u (N*m), eq. (1). The readable
+        reference; the integrator runs the same terms as generated code (rk4_step_source)."""
         n = self.n
         theta = state[:n]
         vx, vy = state[2 * n], state[2 * n + 1]
         p = self._W @ theta
-        out = self._A @ state
-        out += bu
+        out = self._A @ state + self._b * u
         out[n : 2 * n] -= vx * p[n : 2 * n]  # -J^-1 Lambda theta v_x
         co_theta = p[2 * n]
         # m dv_x = -theta^T Lambda^T theta_dot - (e^T C_t e + theta^T C_o theta) v_x + theta^T C_o e v_y
@@ -152,27 +148,12 @@ class LinkChain:
         out[2 * n + 1] += co_theta * vx / self.m  # m dv_y gets e^T C_o theta v_x
         return out
 
-    def input_term(self, u: float) -> np.ndarray:
-        return self._b * u
-
     def energy(self, state: np.ndarray) -> float:
         """Kinetic + spring energy (J); conserved without water and input."""
         n = self.n
         theta, dtheta = state[:n], state[n : 2 * n]
         v = state[2 * n : 2 * n + 2]
         return 0.5 * (dtheta @ self.J @ dtheta + theta @ self.spring @ theta + self.m * (v @ v))
-
-    def outputs(self, state: np.ndarray) -> dict[str, float]:
-        """The Swimmer FMU's outputs, in rad, m/s and m."""
-        n = self.n
-        theta = state[:n]
-        phi = self.C @ theta
-        out = {f"phi{i + 1}": float(phi[i]) for i in range(n - 1)}
-        out["theta_o"] = float(theta.mean())
-        out["vx"], out["vy"] = float(state[2 * n]), float(state[2 * n + 1])
-        out["x"], out["y"] = float(state[2 * n + 2]), float(state[2 * n + 3])
-        out.update({f"theta{i + 1}": float(theta[i]) for i in range(n)})
-        return out
 
     # ---- frequency domain (eq. (2)) ------------------------------------------------------
     def stiffness(self, vx: float) -> np.ndarray:
@@ -262,7 +243,7 @@ def rk4_step_source(chain: LinkChain) -> str:
 
     Why: for a 10-state chain, numpy's per-call overhead (~0.5 us a call, ~50 calls per step)
     dominates; the same arithmetic on Python floats is ~3.5x faster, and this is the hot path of
-    every co-simulation. The formulas are those of `LinkChain.derivative`, term by term.
+    every co-simulation. The formulas are those of `LinkChain.rhs`, term by term.
     """
     n, N = chain.n, chain.state_size
     x = [f"x{i}" for i in range(N)]

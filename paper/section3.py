@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from blocks.chain_dynamics import ChainParameters, LinkChain
+from blocks.chain_dynamics import ChainParameters, LinkChain, mass_perturbation
 from orchestrator import metrics
 
 from . import figures
@@ -164,7 +164,8 @@ def fig6(rows: list[dict], out: Path, r_dense=None) -> list[Claim]:
     figures.fig6_mass(study, r_co, peak_co, out / "fig6_mass.png")
     small = study.r <= 0.4 + 1e-9
     err_avg = np.abs(study.f_peak / study.f_antiresonance - 1)[small]
-    anti_co = mass_study(r_co).f_antiresonance
+    anti_co = np.array([LinkChain(ChainParameters(masses=mass_perturbation(r), water=False))
+                        .undamped_antiresonances()[0] for r in r_co])
     err_co = np.abs(peak_co / anti_co - 1)[r_co <= 0.4 + 1e-9]
     large = study.r >= 0.5 - 1e-9
     return [

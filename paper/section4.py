@@ -54,7 +54,8 @@ def fig7(loop_rows: dict[str, list[dict]], out: Path) -> list[Claim]:
     claims.append(holds("Fig. 7", "negative feedback + W is the fastest of the three there", "best speed",
                         f"{_span(lag['speed'][small_w], 'm/s')} vs {_span(neg['speed'][small], 'm/s')} (no filter)",
                         bool(common.size) and fastest, "faster at every ω_o ≤ 0.1 Hz", co))
-    claims.append(between("Fig. 7", "positive feedback, ω_o = 12 Hz: closed-loop frequency", "4–5 Hz",
+    claims.append(between("Fig. 7", "positive feedback, ω_o = 12 Hz: closed-loop frequency",
+                          "≈ 4 Hz (the HBE's 4 Hz predicts it accurately)",
                           _at(pos, 12.0, "frequency"), 3.5, 4.5, "Hz", co))
     large = pos["f_o"] >= 12 - 1e-9
     rising = np.all(np.diff(pos["frequency"][large]) > 0) and pos["frequency"][large][-1] < 5.7

@@ -38,6 +38,20 @@ def test_F_places_link_centres_on_a_connected_chain_about_the_centre_of_mass(mas
     np.testing.assert_allclose(np.asarray(params.masses) @ c.F, 0, atol=1e-18)
 
 
+def test_inertia_damping_and_coupling_matrices_follow_their_definitions(wet):
+    # J = L M L/3 + F^T M F, D = L C_n L/3 + F^T C_n F, Lambda = F^T C_o + diag(F^T C_t e), with the
+    # paper's nominal numbers written out here rather than taken from the model
+    m_o, l_o = 0.0013 / 3, 0.1 / 6
+    M, L = np.eye(3) * m_o, np.eye(3) * l_o
+    Cn, Ct = np.eye(3) * wet.c_n[0], np.eye(3) * wet.c_t[0]
+    F = wet.F
+    np.testing.assert_allclose(wet.J, L @ M @ L / 3 + F.T @ M @ F, rtol=1e-12)
+    np.testing.assert_allclose(wet.D, L @ Cn @ L / 3 + F.T @ Cn @ F, rtol=1e-12)
+    np.testing.assert_allclose(wet.Lambda, F.T @ (Cn - Ct) + np.diag(F.T @ Ct @ np.ones(3)), rtol=1e-12, atol=1e-20)
+    # the head link's own inertia m l^2/3 sits on the diagonal of J, plus translation of its centre
+    assert wet.J[0, 0] == pytest.approx(m_o * l_o**2 / 3 + m_o * (F[:, 0] @ F[:, 0]), rel=1e-12)
+
+
 def test_uniform_chain_has_Fte_zero_and_paper_stiffness_shortcut(wet):
     # section 3.2: F^T e = 0 for equal masses, so K = v_x c_o F^T + k_o C^T C
     np.testing.assert_allclose(wet.F.T @ np.ones(3), 0, atol=1e-15)

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.linalg import expm
 
 from blocks.lag_filter import lag_advance, lag_problems
 from blocks.rio_dynamics import RioParameters, rio_advance, rio_output, rio_rhs
@@ -24,6 +25,20 @@ def test_realisation_has_transfer_f_of_s():
         assert state[3] == pytest.approx(-expected, abs=1e-9)
 
 
+def test_small_antisymmetric_oscillation_grows_as_the_linearised_coupling_predicts():
+    # q1 = -q2 = q small: w1 = -mu tanh(q2) ~ mu q, so (p, q)' = w_o [[0, 1], [-1, 2 (mu - 1)]] (p, q):
+    # for mu = 1.2 a growing oscillation at w_o sqrt(1 - 0.04), the linear reading of M = -mu [[0,1],[1,0]]
+    p = RioParameters(f_o=1.0, mu=1.2, h=0.0, q1_start=1e-7, q2_start=-1e-7)
+    w_o = p.omega_o
+    linear = w_o * np.array([[0.0, 1.0], [-1.0, 2 * (p.mu - 1)]])
+    state = p.initial_state()
+    for k in range(1, 1501):
+        state = rio_advance(state, 0.0, 1e-3, p)
+        expected = expm(linear * k * 1e-3) @ np.array([0.0, 1e-7])
+        assert state[1] == pytest.approx(expected[1], rel=1e-6, abs=1e-15)
+        assert state[3] == pytest.approx(-expected[1], rel=1e-6, abs=1e-15)
+
+
 def test_free_rio_matches_its_ode_solved_by_scipy():
     p = RioParameters(f_o=2.0, h=0.0)
     sol = solve_ivp(lambda t, x: rio_rhs(x, 0.0, p), (0, 5), p.initial_state(), rtol=1e-11, atol=1e-13,
@@ -39,7 +54,7 @@ def test_free_rio_matches_its_ode_solved_by_scipy():
 
 def test_rio_parameter_problems_name_the_parameter():
     assert any("f_o" in m for m in RioParameters(f_o=0.0).problems())
-    assert any("h" in m for m in RioParameters(h=float("inf")).problems())
+    assert any(m.startswith("h must be finite") for m in RioParameters(h=float("inf")).problems())
     assert RioParameters().problems() == []
 
 
