@@ -13,7 +13,7 @@ import pytest
 
 from orchestrator import cli
 from orchestrator.result import read_csv
-from tests.fixtures.test_fmus import build_test_fmus
+from tests.fixtures.test_fmus import build_test_fmus, two_blocks
 
 ROOT = Path(__file__).resolve().parents[1]
 BROKEN = ROOT / "tests" / "fixtures" / "broken"
@@ -82,15 +82,7 @@ def test_run_refuses_a_broken_scenario_before_running(built_fmus, capsys, tmp_pa
 
 def generated_scenario(tmp_path: Path, first: Path, second: Path, connections: str) -> Path:
     path = tmp_path / "generated.toml"
-    path.write_text(f"""connections = [{connections}]
-[components.a]
-fmu = "{first}"
-[components.b]
-fmu = "{second}"
-[experiment]
-stop = 1.0
-step = 0.1
-""")
+    path.write_text(two_blocks(first, second, connections))
     return path
 
 

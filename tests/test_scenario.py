@@ -10,7 +10,7 @@ import pytest
 
 from orchestrator.errors import ScenarioError
 from orchestrator.scenario import load_scenario, parse_cli_value, parse_scenario
-from tests.fixtures.test_fmus import build_test_fmus
+from tests.fixtures.test_fmus import build_test_fmus, two_blocks
 
 ROOT = Path(__file__).resolve().parents[1]
 BROKEN = ROOT / "tests" / "fixtures" / "broken"
@@ -20,17 +20,6 @@ BROKEN = ROOT / "tests" / "fixtures" / "broken"
 def test_fmus() -> dict[str, Path]:
     return build_test_fmus()
 
-
-def two_blocks(first: str, second: str, connections: str, extra: str = "") -> str:
-    return f"""connections = [{connections}]
-[components.a]
-fmu = "{first}"
-[components.b]
-fmu = "{second}"
-[experiment]
-stop = 1.0
-step = 0.1
-{extra}"""
 
 
 def problems_of(text: str, path: Path, overrides=None) -> list[str]:
