@@ -8,10 +8,10 @@ k = sqrt(2), T = 1/(7 pi) s (corner at 3.5 Hz).
 import math
 import pickle
 
-from fmi_refusal import refuse
 from lag_filter import lag_advance, lag_problems
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
+from pythonfmu_block_support import refuse, register_parameters
 
 PARAMETERS = (  # name, default, description with unit
     ("k", math.sqrt(2.0), "static gain [1] (unit of y per unit of u)"),
@@ -27,10 +27,7 @@ class FirstOrder(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        for name, default, text in PARAMETERS:
-            setattr(self, name, default)
-            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, description=text))
+        register_parameters(self, PARAMETERS)
         self.u = 0.0
         self.register_variable(Real("u", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                     description="input, held over each step [rad] (unit of u)"))

@@ -7,9 +7,9 @@ oscillator period) for any communication step; the parameters are those of `RioP
 import math
 import pickle
 
-from fmi_refusal import refuse
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
+from pythonfmu_block_support import refuse, register_parameters
 from rio_dynamics import RioParameters, rio_advance, rio_output
 
 DESCRIPTIONS = {
@@ -30,10 +30,7 @@ class Rio(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         defaults = RioParameters()
-        for name, text in DESCRIPTIONS.items():
-            setattr(self, name, getattr(defaults, name))
-            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, description=text))
+        register_parameters(self, [(name, getattr(defaults, name), text) for name, text in DESCRIPTIONS.items()])
         self.u = 0.0
         self.register_variable(Real("u", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                     description="sensory signal, e.g. joint angle phi1 [rad]"))

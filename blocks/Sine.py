@@ -7,8 +7,8 @@ Defaults drive the swimmer as in Fig. 2: 30 uN*m at 2 Hz.
 import math
 import pickle
 
-from fmi_refusal import refuse
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu_block_support import refuse, register_parameters
 
 PARAMETERS = (  # name, default, description with unit
     ("amplitude", 3e-5, "amplitude of the sine [N.m] (unit of y)"),
@@ -26,10 +26,7 @@ class Sine(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        for name, default, text in PARAMETERS:
-            setattr(self, name, default)
-            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, description=text))
+        register_parameters(self, PARAMETERS)
         self.y = 0.0
         self.register_variable(Real("y", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                     initial=Fmi2Initial.exact, description="sine output [N.m] (unit of amplitude)"))

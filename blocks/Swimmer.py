@@ -9,9 +9,9 @@ import math
 import pickle
 
 from chain_dynamics import ChainParameters, LinkChain, Rk4Integrator
-from fmi_refusal import refuse
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
+from pythonfmu_block_support import refuse, register_parameters
 
 _NOMINAL = ChainParameters()
 # FMU parameter -> (ChainParameters field, default, description with unit); all must be finite and > 0
@@ -50,10 +50,7 @@ class Swimmer(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        for name, (_, default, text) in REAL_PARAMETERS.items():
-            setattr(self, name, default)
-            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, description=text))
+        register_parameters(self, [(name, default, text) for name, (_, default, text) in REAL_PARAMETERS.items()])
         self.water = _NOMINAL.water
         self.register_variable(Boolean("water", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                                        description="true: links in the fluid; false: dry, no drag [1]"))

@@ -325,7 +325,7 @@ for i in range(30):
 
 
 def test_refused_instances_can_be_freed_without_corrupting_the_host(built_fmus):
-    # pythonfmu 0.7 releases a failing slave twice; blocks/fmi_refusal.py compensates (else: SIGSEGV)
+    # pythonfmu 0.7 releases a failing slave twice; blocks/pythonfmu_block_support.py compensates (else: SIGSEGV)
     done = subprocess.run([sys.executable, "-c", REFUSE_REPEATEDLY, str(built_fmus["FirstOrder"])],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]

@@ -1,4 +1,5 @@
-"""Refusing bad parameter values at initialization from inside a pythonfmu slave.
+"""What every pythonfmu block of this project needs: fixed Real parameters, and refusing bad
+parameter values at initialization.
 
 pythonfmu turns any exception into fmi2Fatal with the host seeing only "unknown error", so each
 problem is first logged through the FMI logger. pythonfmu 0.7 also releases the slave instance, its
@@ -9,6 +10,7 @@ collector; one extra reference to each, taken just before raising, balances the 
 
 import ctypes
 
+from pythonfmu import Fmi2Causality, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
 
 _incref = ctypes.pythonapi.Py_IncRef
@@ -27,3 +29,11 @@ def refuse(slave, problems: list[str]) -> None:
     for obj in (slave, type(slave), slave.log_queue):
         _incref(obj)
     raise ParameterRefused("; ".join(problems))
+
+
+def register_parameters(slave, parameters) -> None:
+    """Fixed Real parameters from (name, default, description with unit) triples."""
+    for name, default, description in parameters:
+        setattr(slave, name, default)
+        slave.register_variable(Real(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                                     description=description))
