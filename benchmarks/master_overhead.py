@@ -34,7 +34,7 @@ from orchestrator.fmi import read_model_info  # noqa: E402
 from orchestrator.master import run  # noqa: E402
 from orchestrator.prebuild import build_fmus_named_by  # noqa: E402
 from orchestrator.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
-from tests.fixtures.test_fmus import build_test_fmus  # noqa: E402
+from tests.fixtures.test_fmus import build_test_fmus, oscillator_scenario  # noqa: E402
 
 FIG2 = ROOT / "scenarios" / "fig2_sine_2hz.toml"
 REPEATS = 3  # best of
@@ -118,18 +118,7 @@ def compare_overhead(label: str, scenario: Scenario, short: int, long: int) -> f
 
 
 def integrator_pair() -> Scenario:
-    fmu = build_test_fmus()["OrchTestIntegrator"]
-    text = f"""connections = ["b.y -> a.u", "a.y -> b.u"]
-[components.a]
-fmu = "{fmu}"
-parameters = {{ y_start = 1.0 }}
-[components.b]
-fmu = "{fmu}"
-parameters = {{ k = -1.0 }}
-[experiment]
-stop = 1.0
-step = 0.0001
-"""
+    text = oscillator_scenario(build_test_fmus()["OrchTestIntegrator"], "gauss-seidel", step=1e-4)
     return parse_scenario(text, ROOT / "benchmarks" / "integrator_pair.toml")
 
 

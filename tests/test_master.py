@@ -17,7 +17,7 @@ from orchestrator.errors import ScenarioError
 from orchestrator.master import run, stepping_order
 from orchestrator.result import read_csv
 from orchestrator.scenario import Experiment, load_scenario, parse_scenario
-from tests.fixtures.test_fmus import build_test_fmus
+from tests.fixtures.test_fmus import build_test_fmus, oscillator_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -28,20 +28,7 @@ def test_fmus() -> dict[str, Path]:
 
 
 def oscillator(test_fmus, algorithm: str, step: float = 0.01, stop: float = 1.0) -> str:
-    """a' = b, b' = -a (a(0) = 1) as two integrators in a loop: no feedthrough, so no algebraic loop."""
-    fmu = test_fmus["OrchTestIntegrator"]
-    return f"""connections = ["b.y -> a.u", "a.y -> b.u"]
-[components.a]
-fmu = "{fmu}"
-parameters = {{ y_start = 1.0 }}
-[components.b]
-fmu = "{fmu}"
-parameters = {{ k = -1 }}
-[experiment]
-stop = {stop}
-step = {step}
-algorithm = "{algorithm}"
-"""
+    return oscillator_scenario(test_fmus["OrchTestIntegrator"], algorithm, step, stop)
 
 
 def probe(test_fmus, parameters: str = "", start: float = 0.0, stop: float = 2.0, step: float = 1e-3,
