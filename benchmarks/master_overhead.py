@@ -29,7 +29,7 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from blocks.chain_dynamics import LinkChain, Rk4Integrator  # noqa: E402
+from antiresonance.blocks.chain_dynamics import LinkChain, Rk4Integrator  # noqa: E402
 from orchestrator.fmi import read_model_info  # noqa: E402
 from orchestrator.master import run  # noqa: E402
 from orchestrator.prebuild import build_fmus_named_by  # noqa: E402

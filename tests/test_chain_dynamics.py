@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from blocks.chain_dynamics import ChainParameters, LinkChain, Rk4Integrator, mass_perturbation
+from antiresonance.blocks.chain_dynamics import ChainParameters, LinkChain, Rk4Integrator, mass_perturbation
 
 HZ = 2 * np.pi
 A_DRIVE = 30e-6  # N*m, section 3

@@ -19,8 +19,8 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
-from blocks.chain_dynamics import LinkChain
-from blocks.rio_dynamics import RioParameters, rio_output, rio_rhs
+from antiresonance.blocks.chain_dynamics import LinkChain
+from antiresonance.blocks.rio_dynamics import RioParameters, rio_output, rio_rhs
 from orchestrator.fmi import logging_callbacks, release_logging_callbacks
 
 BIN = Path(sys.executable).parent

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from blocks.chain_dynamics import LinkChain
+from antiresonance.blocks.chain_dynamics import LinkChain
 from orchestrator.errors import ScenarioError
 from orchestrator.master import run, stepping_order
 from orchestrator.result import read_csv

@@ -2,9 +2,9 @@
 
 import pytest
 
+from antiresonance.paper.suite import run_suite
 from orchestrator.cli import main
 from orchestrator.cmd_reproduce import DEFAULT_SUITE, load_suite
-from paper.suite import run_suite
 
 FIGURES = ("fig2_time_response", "fig3_bode", "fig4_acceleration", "fig5_swimming", "fig6_mass", "fig7_rio")
 
@@ -38,7 +38,7 @@ def test_report_and_figures_are_written(quick):
 
 def test_reproduce_refuses_a_broken_suite_file(tmp_path, capsys):
     suite = tmp_path / "suite.toml"
-    suite.write_text('entry = "paper.nowhere:reproduce"\n')
+    suite.write_text('entry = "antiresonance.paper.nowhere:reproduce"\n')
     assert main(["reproduce", "--suite", str(suite), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert "suite.toml" in err and "paper.nowhere" in err and "Traceback" not in err
+    assert "suite.toml" in err and "antiresonance.paper.nowhere" in err and "Traceback" not in err

@@ -7,8 +7,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from blocks.lag_filter import lag_advance, lag_problems
-from blocks.rio_dynamics import RioParameters, rio_advance, rio_output, rio_rhs
+from antiresonance.blocks.lag_filter import lag_advance, lag_problems
+from antiresonance.blocks.rio_dynamics import RioParameters, rio_advance, rio_output, rio_rhs
 
 
 def test_realisation_has_transfer_f_of_s():

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from blocks.chain_dynamics import LinkChain
+from antiresonance.blocks.chain_dynamics import LinkChain
 
 from .averaging import speed_response
 

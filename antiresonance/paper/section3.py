@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from blocks.chain_dynamics import ChainParameters, LinkChain, mass_perturbation
+from antiresonance.blocks.chain_dynamics import ChainParameters, LinkChain, mass_perturbation
 from orchestrator import metrics
 
 from . import figures

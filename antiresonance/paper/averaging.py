@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from blocks.chain_dynamics import ChainParameters, LinkChain, mass_perturbation
+from antiresonance.blocks.chain_dynamics import ChainParameters, LinkChain, mass_perturbation
 
 from .frequency_response import local_extrema
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from blocks.chain_dynamics import ChainParameters, LinkChain
+from antiresonance.blocks.chain_dynamics import ChainParameters, LinkChain
 
 from . import figures
 from .claims import Claim, between, holds

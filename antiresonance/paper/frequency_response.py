@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from blocks.chain_dynamics import ChainParameters, LinkChain
+from antiresonance.blocks.chain_dynamics import ChainParameters, LinkChain
 
 HZ = 2 * np.pi
 

@@ -1,0 +1,1 @@
+"""Scenario and sweep files of the paper, and the paper suite; package data, no code."""
