@@ -28,7 +28,9 @@ def lag_response(f: np.ndarray, k: float, T: float) -> np.ndarray:
 def phase_crossings(f: np.ndarray, loop: np.ndarray, target_phase: np.ndarray) -> np.ndarray:
     """Frequencies where angle(loop) = target (mod 2 pi), by linear interpolation of the difference."""
     d = np.angle(loop * np.exp(-1j * target_phase))  # wrapped difference in (-pi, pi]
-    i = np.where((np.sign(d[:-1]) != np.sign(d[1:])) & (np.abs(d[:-1] - d[1:]) < math.pi))[0]
+    change = (np.sign(d[:-1]) != np.sign(d[1:])) & (np.abs(d[:-1] - d[1:]) < math.pi)
+    change[:-1] &= d[1:-1] != 0  # a zero on an inner grid point: counted once, by the interval it starts
+    i = np.where(change)[0]
     return f[i] - d[i] * (f[i + 1] - f[i]) / (d[i + 1] - d[i])
 
 
