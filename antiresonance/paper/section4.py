@@ -58,10 +58,10 @@ def fig7(loop_rows: dict[str, list[dict]], out: Path) -> list[Claim]:
                           "≈ 4 Hz (the HBE's 4 Hz predicts it accurately)",
                           _at(pos, 12.0, "frequency"), 3.5, 4.5, "Hz", co))
     large = pos["f_o"] >= 12 - 1e-9
-    rising = np.all(np.diff(pos["frequency"][large]) > 0) and pos["frequency"][large][-1] < 5.7
+    rising = large.sum() >= 2 and np.all(np.diff(pos["frequency"][large]) > 0) and pos["frequency"][large][-1] < 5.7
     claims.append(holds("Fig. 7", "positive feedback: frequency rises towards 5.7 Hz as ω_o grows", "towards 5.7 Hz",
                         _span(pos["frequency"][large]) + f" for ω_o = {_span(pos['f_o'][large], 'Hz')}",
-                        bool(large.sum() >= 2 and rising), "rising, < 5.7 Hz", co))
+                        bool(rising), "rising, < 5.7 Hz", co))
     band = (pos["f_o"] >= 9 - 1e-9) & (pos["f_o"] <= 11 + 1e-9)
     if band.any():
         irregular = int((pos["periodic"][band] < 0.5).sum())
