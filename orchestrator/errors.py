@@ -39,3 +39,7 @@ class FmiError(OrchestratorError, RuntimeError):
 
 class SimulationStopped(OrchestratorError, RuntimeError):
     """The run stopped early (Discard, Error, non-finite output); the rows so far are kept."""
+
+
+class Interrupted(OrchestratorError, RuntimeError):
+    """Ctrl-C (or SIGTERM) ended a command before it had results to keep."""

@@ -6,11 +6,11 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.build import build_blocks
-
 
 @pytest.fixture(scope="session")
 def built_fmus() -> dict[str, Path]:
-    """{block name: FMU path} for the project's blocks/, built into the project's fmus/ (only what
-    is missing or stale is rebuilt; scenario files refer to these paths)."""
-    return {outcome.name: outcome.path for outcome in build_blocks()}
+    """{block name: FMU path} of the antiresonance FMU library, built into the checkout's fmus/
+    (only what is missing or stale is rebuilt; scenario files name these FMUs as @antiresonance/X.fmu)."""
+    from antiresonance.fmu_library import library
+
+    return {outcome.name: outcome.path for outcome in library().build_all()}

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from antiresonance.blocks.chain_dynamics import ChainParameters, LinkChain, mass_perturbation
-from orchestrator import metrics
+from orchestrator.analysis import metrics
 
 from . import figures
 from .averaging import DRIVE_AMPLITUDE, acceleration_curves, mass_study, peak_speed_frequency, speed_response

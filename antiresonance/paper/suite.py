@@ -11,10 +11,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from orchestrator.formats.loading import load_scenario, load_sweep
 from orchestrator.master import run
-from orchestrator.prebuild import build_fmus_named_by
-from orchestrator.scenario import load_scenario
-from orchestrator.sweep import load_sweep, run_sweep
+from orchestrator.sweep import run_sweep
 
 from . import section3, section4
 from .claims import Claim, render_report, write_report
@@ -65,7 +64,6 @@ def run_suite(suite: dict, suite_dir: Path, out: Path, quick: bool = False, work
     """Run the suite into `out` and return every claim with the total wall time."""
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
-    build_fmus_named_by(*(suite_dir / name for name in suite["figures"].values()))  # a fresh clone has none
     timings: list[str] = []
 
     def timed(label, fn, *args):
@@ -96,7 +94,8 @@ def run_suite(suite: dict, suite_dir: Path, out: Path, quick: bool = False, work
         notes += ["## Variants without metrics", *failures, ""]
     notes += [
              f"Mode: {'--quick (coarse grids)' if quick else 'full grids'}. Co-simulated values come from the FMUs in "
-             "fmus/ run by the orchestrator; averaging and harmonic-balance values from the plain models in blocks/."]
+             "the antiresonance FMU library run by the orchestrator; "
+             "averaging and harmonic-balance values from the plain models in blocks/."]
     title = f"Reproduction of \"{suite.get('title', TITLE)}\""
     write_report(render_report(claims, wall, title, notes), out / "report.md")
     return SuiteOutcome(claims, wall, out / "report.md")

@@ -1,0 +1,122 @@
+"""FMU libraries: block sources that an installed distribution registers, built on demand.
+
+A scenario names a library's FMU as `@library/Name.fmu` (next to plain file paths). A library is
+registered under the entry-point group `orchestrator.fmu_libraries` by a callable returning an
+`FmuLibrary`: the folder of its block scripts and the folder its FMUs are built into. Looking an
+FMU up builds it if it is missing or stale and checks its bytes against the digest recorded when
+it was built. Deciding that an FMU is fresh costs a few `stat` calls and one hash of the FMU: a
+stamp file records, per FMU, the size and modification time of every source it was built from.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+from pathlib import Path
+
+from ..errors import BuildError, UserError
+from ..files import atomic_write, sha256_file
+from .blocks import RECIPE, Block, find_blocks
+from .fmu_build import BuildOutcome, build_block
+
+ENTRY_POINTS = "orchestrator.fmu_libraries"
+STAMP = ".stamp.json"
+
+
+class FmuReferenceError(Exception):
+    """An FMU reference that names no FMU; the message says why (for validation)."""
+
+
+@dataclass(frozen=True)
+class FmuLibrary:
+    name: str
+    blocks: Path  # the block scripts
+    fmus: Path  # where they are built
+
+    def fmu(self, block: str) -> Path:
+        """The up-to-date FMU of `block`, built first if needed."""
+        target = self.fmus / f"{block}.fmu"
+        stamp = _read_stamp(self.fmus)
+        if _fresh(stamp.get(block), target):
+            return target
+        found = {b.name: b for b in find_blocks(self.blocks)}
+        if block not in found:
+            raise FmuReferenceError(f"library {self.name} has no block {block!r} (it has: {', '.join(found)})")
+        self.build(found[block])
+        return target
+
+    def build(self, block: Block, force: bool = False) -> BuildOutcome:
+        outcome = build_block(block, self.fmus, force)
+        stamp = _read_stamp(self.fmus)
+        stamp[block.name] = _stamp_entry(block, outcome.path)
+        atomic_write(self.fmus / STAMP, json.dumps(stamp, indent=1, sort_keys=True))
+        return outcome
+
+    def build_all(self, force: bool = False) -> list[BuildOutcome]:
+        return [self.build(block, force) for block in find_blocks(self.blocks)]
+
+
+def _signature(path: Path) -> list[int]:
+    info = path.stat()
+    return [info.st_size, info.st_mtime_ns]
+
+
+def _stamp_entry(block: Block, fmu: Path) -> dict:
+    return {"recipe": RECIPE, "guid": block.guid, "sha256": sha256_file(fmu), "fmu": _signature(fmu),
+            "sources": {str(p): _signature(p) for p in (block.script, *block.bundled)}}
+
+
+def _read_stamp(folder: Path) -> dict:
+    try:
+        stamp = json.loads((folder / STAMP).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return stamp if isinstance(stamp, dict) else {}
+
+
+def _fresh(entry, fmu: Path) -> bool:
+    """Built by this recipe from sources that have not changed since, and the same bytes."""
+    if not isinstance(entry, dict) or entry.get("recipe") != RECIPE or not isinstance(entry.get("sources"), dict):
+        return False
+    try:
+        if entry.get("fmu") != _signature(fmu):
+            return False
+        if any(_signature(Path(source)) != signature for source, signature in entry["sources"].items()):
+            return False
+        return sha256_file(fmu) == entry.get("sha256")
+    except OSError:  # a source or the FMU is gone
+        return False
+
+
+@functools.cache
+def libraries() -> dict[str, FmuLibrary]:
+    """Every FMU library that installed distributions register."""
+    found = {}
+    for point in entry_points(group=ENTRY_POINTS):
+        try:
+            library = point.load()()
+        except Exception as exc:  # a broken plug-in is named, not a traceback
+            raise BuildError(f"FMU library {point.name} ({point.value}) cannot be loaded: {exc}") from None
+        found[library.name] = library
+    return found
+
+
+def resolve_fmu_reference(reference: str, base: Path) -> Path:
+    """The FMU file a scenario's `fmu = ...` names: `@library/Name.fmu`, or a path (relative to `base`)."""
+    if not reference.startswith("@"):
+        return (base / reference).resolve()
+    name, _, file = reference[1:].partition("/")
+    if not file.endswith(".fmu") or "/" in file:
+        raise FmuReferenceError("a library FMU is written @library/Name.fmu")
+    known = libraries()
+    if name not in known:
+        from ..model.values import suggestion
+
+        raise FmuReferenceError(f"no FMU library '{name}'{suggestion(name, known)} "
+                                f"(installed: {', '.join(known) or 'none'})")
+    try:
+        return known[name].fmu(file[: -len(".fmu")])
+    except (BuildError, UserError) as exc:
+        raise FmuReferenceError(f"cannot build it: {exc}") from None

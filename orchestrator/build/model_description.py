@@ -1,0 +1,99 @@
+"""Rewriting the modelDescription.xml that pythonfmu writes: output dependencies and units.
+
+pythonfmu omits `dependencies`, which FMI 2.0 reads as "depends on every input" (so any feedback
+loop would be algebraic); a block that declares `direct_feedthrough` gets its outputs'
+dependencies. pythonfmu's Real has no unit attribute: a description ending in "[unit]" gives the
+variable that unit, with the <UnitDefinitions> (SI base-unit exponents) FMI 2.0 requires.
+"""
+
+from __future__ import annotations
+
+import re
+from xml.etree import ElementTree
+
+from ..errors import BuildError
+from .blocks import FEEDTHROUGH_ATTRIBUTE, Block
+
+OUTPUT_UNKNOWN = re.compile(rb'(<Unknown index="(\d+)")\s*/>')
+
+
+def declare_dependencies(xml: bytes, block: Block) -> bytes:
+    """Give every output's <Unknown> the `dependencies` the block declares."""
+    variables = list(ElementTree.fromstring(xml).iter("ScalarVariable"))
+    index = {v.get("name"): i for i, v in enumerate(variables, start=1)}
+    causality = {v.get("name"): v.get("causality") for v in variables}
+    declared = dict(block.feedthrough)
+    for output, inputs in declared.items():
+        wrong = [n for n in inputs if causality.get(n) != "input"]
+        if causality.get(output) != "output" or wrong:
+            what = f"{output!r} is not an output" if causality.get(output) != "output" else f"{wrong} not inputs"
+            raise BuildError(f"{block.script}: {FEEDTHROUGH_ATTRIBUTE}: {what}")
+
+    def dependencies(match: re.Match) -> bytes:
+        output = variables[int(match.group(2)) - 1].get("name")
+        indices = " ".join(str(index[name]) for name in declared.get(output, ()))
+        return match.group(1) + f' dependencies="{indices}"/>'.encode()
+
+    return OUTPUT_UNKNOWN.sub(dependencies, xml)
+
+
+# a Real variable whose description ends in "[unit]" (optionally followed by a remark in
+# parentheses) gets that unit; "[1]" means dimensionless and gets none
+REAL_WITH_DESCRIPTION = re.compile(
+    rb'(<ScalarVariable [^>]*description="[^"]*\[([^\]"]+)\][^"]*"[^>]*>\s*<Real)(?![^>]*unit=)')
+# SI symbols as exponents of FMI 2.0 base units (kg, m, s, A, K, mol, cd, rad)
+SI_SYMBOLS = {"kg": {"kg": 1}, "g": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "A": {"A": 1}, "K": {"K": 1},
+              "mol": {"mol": 1}, "cd": {"cd": 1}, "rad": {"rad": 1}, "Hz": {"s": -1},
+              "N": {"kg": 1, "m": 1, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3}}
+SI_FACTORS = {"g": 1e-3}
+FACTOR = re.compile(r"([A-Za-z]+)(-?\d*)")
+COSIMULATION_ELEMENT = re.compile(rb"(\n(\s*)<CoSimulation [^>]*/>)")
+
+
+def declare_units(xml: bytes) -> bytes:
+    """FMI units from the descriptions (pythonfmu's Real has no unit attribute), with the
+    <UnitDefinitions> that FMI 2.0 requires for every unit used."""
+    units: list[bytes] = []
+
+    def with_unit(match: re.Match) -> bytes:
+        unit = match.group(2).strip()
+        if unit == b"1":
+            return match.group(0)
+        if unit not in units:
+            units.append(unit)
+        return match.group(1) + b' unit="' + unit + b'"'
+
+    xml = REAL_WITH_DESCRIPTION.sub(with_unit, xml)
+    if not units:
+        return xml
+
+    def definitions(match: re.Match) -> bytes:
+        indent = match.group(2)
+        inner = b"".join(b"\n" + indent + b"\t" + _unit_element(u.decode()).encode() for u in sorted(units))
+        return match.group(1) + b"\n" + indent + b"<UnitDefinitions>" + inner + b"\n" + indent + b"</UnitDefinitions>"
+
+    return COSIMULATION_ELEMENT.sub(definitions, xml, count=1)
+
+
+def _unit_element(unit: str) -> str:
+    """<Unit> with its <BaseUnit> exponents when every factor of "a.b/(c.d)" is a known symbol."""
+    exponents: dict[str, int] = {}
+    factor = 1.0
+    numerator, _, denominator = unit.partition("/")
+    for part, sign in ((numerator, 1), (denominator.strip("()"), -1)):
+        for token in filter(None, part.split(".")):
+            match = FACTOR.fullmatch(token)
+            if token == "1":
+                continue
+            if not match or match.group(1) not in SI_SYMBOLS:
+                return f'<Unit name="{unit}"/>'
+            power = sign * int(match.group(2) or 1)
+            factor *= SI_FACTORS.get(match.group(1), 1.0) ** power
+            for base, exponent in SI_SYMBOLS[match.group(1)].items():
+                exponents[base] = exponents.get(base, 0) + exponent * power
+    attributes = "".join(f' {base}="{e}"' for base, e in exponents.items() if e)
+    if factor != 1.0:
+        attributes += f' factor="{factor:g}"'
+    return f'<Unit name="{unit}"><BaseUnit{attributes}/></Unit>'
+
+

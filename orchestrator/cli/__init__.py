@@ -1,0 +1,44 @@
+"""The `orchestrator` command line: one module per command, listed in `COMMANDS`.
+
+A UserError (bad input) becomes one `error: ...` line per problem on stderr and exit code 2; any
+other OrchestratorError one line and exit code 1; Ctrl-C one line and exit code 1. Never a
+traceback for any of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import OrchestratorError, UserError
+from . import build, export, reproduce, run, sweep, validate
+from .command import Command
+
+COMMANDS: tuple[Command, ...] = (build.COMMAND, validate.COMMAND, run.COMMAND, sweep.COMMAND, export.COMMAND,
+                                 reproduce.COMMAND)
+
+
+def parser() -> argparse.ArgumentParser:
+    top = argparse.ArgumentParser(prog="orchestrator", description="FMI 2.0 co-simulation: run, sweep, export.")
+    sub = top.add_subparsers(dest="command", required=True)
+    for command in COMMANDS:
+        p = sub.add_parser(command.name, help=command.help, description=command.help)
+        command.add_arguments(p)
+        p.set_defaults(main=command.main)
+    return top
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = parser().parse_args(argv)
+        return int(args.main(args) or 0)
+    except UserError as exc:
+        for line in exc.problems:
+            print(f"error: {line}", file=sys.stderr)
+        return 2
+    except OrchestratorError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 1

@@ -1,0 +1,47 @@
+"""What a command module provides, and the argument helpers commands share."""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import UserError
+
+
+@dataclass(frozen=True)
+class Command:
+    name: str
+    help: str
+    add_arguments: Callable  # (argparse parser) -> None
+    main: Callable  # (parsed arguments) -> exit code
+
+
+def add_set_argument(parser, what: str = "set a parameter or input start value") -> None:
+    parser.add_argument("--set", action="append", default=[], metavar="INSTANCE.NAME=VALUE",
+                        help=f"{what} (repeatable)")
+
+
+def output_dir(path: str | Path, option: str = "--out") -> Path:
+    """Create `path` if needed; a folder that cannot be made or written is a one-line UserError."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{option} {path}: cannot create the folder: {exc.strerror or exc}") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise UserError(f"{option} {path}: the folder is not writable")
+    return path
+
+
+def free_for_file(path: Path, option: str = "--out") -> None:
+    """Refuse a folder sitting where an output file goes (it could not be replaced)."""
+    if path.is_dir():
+        raise UserError(f"{option} {path.parent}: {path.name} is a folder; remove it or choose another --out")
+
+
+def print_warnings(lines) -> None:
+    for line in lines:
+        print(f"warning: {line}", file=sys.stderr)

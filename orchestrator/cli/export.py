@@ -1,0 +1,32 @@
+"""`orchestrator export SCENARIO --ssp FILE.ssp [--set k=v ...]`: the scenario as an SSP 1.0 archive
+that other FMI tools (libcosim, ...) run unchanged. An invalid scenario or an unwritable path
+fails with one line per problem and leaves no archive behind."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .command import Command, add_set_argument
+from .validate import load
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("scenario", type=Path, help="scenario file (TOML), or an SSP archive or folder")
+    parser.add_argument("--ssp", required=True, type=Path, help="the archive to write (e.g. system.ssp)")
+    add_set_argument(parser, "set a parameter before exporting")
+
+
+def main(args) -> int:
+    from ..formats.ssp_write import write_ssp
+
+    scenario = load(args)
+    written = write_ssp(scenario, args.ssp)
+    print(f"wrote {written}: {_count(scenario.components, 'component')}, {_count(scenario.connections, 'connection')}")
+    return 0
+
+
+def _count(items, noun: str) -> str:
+    return f"{len(items)} {noun}{'' if len(items) == 1 else 's'}"
+
+
+COMMAND = Command("export", "write a scenario as an SSP 1.0 archive for other FMI tools", add_arguments, main)

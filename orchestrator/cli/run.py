@@ -1,0 +1,50 @@
+"""`orchestrator run SCENARIO --out DIR [--set k=v ...] [--no-plot]`: DIR/result.csv (+ result.png)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from ..errors import UserError
+from .command import Command, add_set_argument, free_for_file, output_dir
+from .progress import RunProgress
+from .validate import load
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("scenario", type=Path, help="scenario file (TOML), or an SSP archive or folder")
+    parser.add_argument("--out", type=Path, required=True, help="output folder: result.csv, result.png")
+    add_set_argument(parser)
+    parser.add_argument("--no-plot", action="store_true", help="do not write result.png")
+
+
+def main(args) -> int:
+    from ..master import run
+
+    scenario = load(args)
+    out = output_dir(args.out)
+    for name in ("result.csv", "result.png"):
+        free_for_file(out / name)
+    started = time.perf_counter()
+    progress = RunProgress(str(args.scenario))
+    try:
+        result = run(scenario, progress)
+    finally:
+        progress.close()
+    seconds = time.perf_counter() - started
+    try:
+        csv = result.to_csv(out / "result.csv")
+    except OSError as exc:
+        raise UserError(f"{out / 'result.csv'}: cannot write: {exc.strerror or exc}") from None
+    if not args.no_plot and len(result) > 1:
+        from ..results.plot import plot_result  # matplotlib only when a plot is wanted
+
+        plot_result(result, out / "result.png", title=scenario.description or scenario.path.name)
+    if result.stopped is not None:
+        print(f"wrote {csv} ({len(result)} rows computed before the stop)")
+        raise result.stopped
+    print(f"wrote {csv}: {len(result)} rows, {scenario.experiment.n_steps} steps in {seconds:.2f} s")
+    return 0
+
+
+COMMAND = Command("run", "run a scenario: DIR/result.csv and DIR/result.png", add_arguments, main)

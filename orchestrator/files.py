@@ -1,0 +1,97 @@
+"""Files the orchestrator writes and folders it keeps: one atomic writer, private folders, digests.
+
+Nothing in a shared or temporary folder is trusted by its name: private folders are created 0700
+and checked for owner and mode before each use, and cached files are checked against the digest
+that names them before they are used.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import hashlib
+import os
+import shutil
+import stat
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import BinaryIO
+
+from .errors import UserError
+
+APP_NAME = "antiresonance-swimmer-cosim"
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+UMASK = _umask()
+
+
+def atomic_write(path: str | os.PathLike, content: bytes | str | Callable[[BinaryIO], None]) -> Path:
+    """Write `content` (bytes, text as UTF-8, or a function writing to a binary file) to `path`
+    so that a reader sees the old file or the whole new one, never half of it. On any failure,
+    KeyboardInterrupt included, the temporary file is removed and `path` is untouched. The file
+    gets the user's umask, as a plain open() would give it."""
+    path = Path(path)
+    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as out:
+            if callable(content):
+                content(out)
+            else:
+                out.write(content.encode("utf-8") if isinstance(content, str) else content)
+        os.chmod(temporary, 0o666 & ~UMASK)
+        os.replace(temporary, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(temporary)
+        raise
+    return path
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as source:
+        for block in iter(lambda: source.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def user_cache_root() -> Path:
+    """The per-user cache folder (ORCHESTRATOR_CACHE, else the platform's user cache folder)."""
+    configured = os.environ.get("ORCHESTRATOR_CACHE")
+    if configured:
+        return Path(configured)
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir(APP_NAME, appauthor=False))
+
+
+def private_dir(path: str | os.PathLike) -> Path:
+    """`path` as a folder only this user can enter: created 0700 if missing, else checked to be a
+    real folder (not a link) owned by this user with no group or other access."""
+    path = Path(path)
+    try:
+        path.mkdir(mode=0o700, parents=True, exist_ok=True)
+        info = os.lstat(path)
+    except OSError as exc:
+        raise UserError(f"{path}: cannot create the private folder: {exc.strerror or exc}") from None
+    if not stat.S_ISDIR(info.st_mode):
+        found = "a link" if stat.S_ISLNK(info.st_mode) else "a file"
+        raise UserError(f"{path}: expected a private folder, found {found}; remove it")
+    if info.st_uid != os.getuid() or info.st_mode & 0o077:
+        raise UserError(f"{path}: folder is not private (owner uid {info.st_uid}, mode {stat.S_IMODE(info.st_mode):o});"
+                        " refusing to use it: remove it, or set ORCHESTRATOR_CACHE to a folder of your own")
+    return path
+
+
+def temporary_dir(prefix: str) -> Path:
+    """A new private folder (0700, made by this process) removed when the process exits."""
+    folder = Path(tempfile.mkdtemp(prefix=prefix))
+    atexit.register(shutil.rmtree, folder, True)
+    return folder

@@ -1,0 +1,13 @@
+"""The FMI layer: the only place that touches fmpy, ctypes and FMI status codes.
+
+`read_model_info` inspects an FMU without instantiating it; `FmuInstance` runs one co-simulation
+instance and hands the master prebound calls on value buffers (`RealBuffer`); `Status` names the
+FMI status codes those calls return.
+"""
+
+from .buffers import RealBuffer
+from .instance import FmuInstance
+from .model_description import ModelFileError, read_model_info
+from .status import Status
+
+__all__ = ["FmuInstance", "ModelFileError", "RealBuffer", "Status", "read_model_info"]

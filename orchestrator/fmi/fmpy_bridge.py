@@ -1,0 +1,32 @@
+"""What the FMI layer takes from fmpy beyond its documented API, in one place.
+
+fmpy's `FMU2Slave` wraps every FMI function in a Python method that logs and checks; the master's
+per-step path calls the bare ctypes functions that fmpy loaded instead (about 1 us a call less).
+They live in the private dict `_FMU._functions` (fmpy 0.3.x). The requirement on fmpy has an upper
+bound, and tests/unit/orchestrator/fmi/test_fmpy_bridge.py fails loudly if that dict changes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+SUPPORTED_FMPY = ">=0.3.20,<0.4"  # as in pyproject.toml
+RAW_FUNCTIONS = ("fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode",
+                 "fmi2Terminate", "fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger",
+                 "fmi2GetBoolean", "fmi2SetBoolean", "fmi2SetString")
+
+
+class FmpyChanged(RuntimeError):
+    """fmpy no longer holds its loaded functions where this layer expects them."""
+
+
+def raw_functions(slave) -> Mapping:
+    """The bare ctypes functions (argtypes and restype set) that fmpy loaded for `slave`."""
+    functions = getattr(slave, "_functions", None)
+    missing = [name for name in RAW_FUNCTIONS if not isinstance(functions, dict) or name not in functions]
+    if missing:
+        import fmpy
+
+        raise FmpyChanged(f"fmpy {fmpy.__version__} does not expose {', '.join(missing)} in FMU2Slave._functions; "
+                          f"this orchestrator supports fmpy {SUPPORTED_FMPY}")
+    return functions

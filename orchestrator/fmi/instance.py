@@ -1,0 +1,148 @@
+"""One co-simulation instance of an FMU: unzip, instantiate, set up, step, free.
+
+Every failing call raises an FmiError naming function, status, instance and time. For the
+master's per-step path it hands out prebound bare ctypes calls (`real_reader`, `real_writer`,
+`stepper`) that return the status; the master compares it with `Status.WARNING`.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+import zipfile
+from collections import deque
+from functools import partial
+from typing import Any
+
+from fmpy import extract
+from fmpy.fmi2 import FMU2Slave
+
+from ..errors import FmiError
+from ..model.fmu import ModelInfo
+from .fmpy_bridge import raw_functions
+from .log_routing import arm_log_proxy, logging_callbacks, release_logging_callbacks
+from .status import Status, status_name
+
+_SETTERS = {"Real": ("fmi2SetReal", ctypes.c_double, float), "Integer": ("fmi2SetInteger", ctypes.c_int, int),
+            "Enumeration": ("fmi2SetInteger", ctypes.c_int, int), "Boolean": ("fmi2SetBoolean", ctypes.c_int, int),
+            "String": ("fmi2SetString", ctypes.c_char_p, lambda v: str(v).encode("utf-8"))}
+
+
+class FmuInstance:
+    """Use as a context manager: the instance and its unzip folder are released on exit,
+    whatever happened."""
+
+    def __init__(self, name: str, model: ModelInfo):
+        self.name = name
+        self.model = model
+        self._unzip_dir: str | None = None
+        self._slave: FMU2Slave | None = None
+        self._instantiated = False
+        self._initialized = False
+        self._broken = Status.OK  # worst status seen (Error/Fatal forbid terminate; Fatal forbids free)
+        self.time: float | None = None  # for error messages
+        # what the FMU logged at Warning or worse, the "why" of a failure: (status, text), the last few
+        self.messages: deque[tuple[int, str]] = deque(maxlen=20)
+        self._callbacks = logging_callbacks(self.messages)
+
+    # ---- life cycle ------------------------------------------------------------------------
+    def __enter__(self) -> FmuInstance:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    def open(self, start: float, stop: float) -> None:
+        self.time = start
+        self._unzip_dir = tempfile.mkdtemp(prefix=f"fmu-{self.name}-")
+        try:
+            extract(str(self.model.path), unzipdir=self._unzip_dir)
+        except (OSError, zipfile.BadZipFile) as exc:  # changed or damaged since validation read it
+            raise FmiError("extract", "failed", self.name, None, f"{self.model.path}: {exc}") from None
+        try:
+            self._slave = FMU2Slave(guid=self.model.guid, unzipDirectory=self._unzip_dir,
+                                    modelIdentifier=self.model.model_identifier, instanceName=self.name)
+        except Exception as exc:  # fmpy raises bare Exceptions when the binary does not load
+            raise FmiError("load", "failed", self.name, None, str(exc)) from None
+        self._raw = raw_functions(self._slave)
+        try:
+            arm_log_proxy()
+            self._slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as exc:
+            raise FmiError("fmi2Instantiate", "failed", self.name, None, str(exc)) from None
+        self._instantiated = True
+        self._check("fmi2SetupExperiment", self._raw["fmi2SetupExperiment"](
+            self._slave.component, 0, 0.0, start, 1, stop))
+
+    def enter_initialization_mode(self) -> None:
+        self._check("fmi2EnterInitializationMode", self._raw["fmi2EnterInitializationMode"](self._slave.component))
+        self._initialized = True
+
+    def exit_initialization_mode(self) -> None:
+        self._check("fmi2ExitInitializationMode", self._raw["fmi2ExitInitializationMode"](self._slave.component))
+
+    def close(self) -> None:
+        """Terminate (if allowed), free the instance, delete the unzip folder."""
+        try:
+            if self._instantiated and self._broken < Status.FATAL:
+                try:
+                    if self._initialized and self._broken < Status.ERROR:
+                        self._raw["fmi2Terminate"](self._slave.component)
+                finally:
+                    self._slave.freeInstance()
+        finally:
+            self._instantiated = self._initialized = False
+            self._slave = None
+            release_logging_callbacks(self._callbacks)
+            if self._unzip_dir is not None:
+                shutil.rmtree(self._unzip_dir, ignore_errors=True)
+                self._unzip_dir = None
+
+    # ---- values (set-up path) ---------------------------------------------------------------
+    def set_values(self, values: dict[str, Any]) -> None:
+        """Set parameters / start values with the setter matching each variable's type."""
+        for name, value in values.items():
+            var = self.model.variables[name]
+            function, c_type, convert = _SETTERS[var.type]
+            status = self._raw[function](self._slave.component, (ctypes.c_uint * 1)(var.value_reference), 1,
+                                         (c_type * 1)(convert(value)))
+            self._check(function, status, variable=name)
+
+    def get_real(self, names: list[str]) -> list[float]:
+        vrs = [self.model.variables[n].value_reference for n in names]
+        values = (ctypes.c_double * len(vrs))()
+        self._check("fmi2GetReal", self._raw["fmi2GetReal"](
+            self._slave.component, (ctypes.c_uint * len(vrs))(*vrs), len(vrs), values))
+        return list(values)
+
+    # ---- prebound raw calls (per-step path) -----------------------------------------------
+    def real_reader(self, names: list[str], buffer) -> partial:
+        """A call `() -> status` that reads the Real variables `names` into the ctypes `buffer`."""
+        return partial(self._raw["fmi2GetReal"], self._slave.component, self._references(names), len(names), buffer)
+
+    def real_writer(self, names: list[str], buffer) -> partial:
+        """A call `() -> status` that sets the Real variables `names` from the ctypes `buffer`."""
+        return partial(self._raw["fmi2SetReal"], self._slave.component, self._references(names), len(names), buffer)
+
+    def stepper(self) -> partial:
+        """A call `(t, h, noSetFMUStatePriorToCurrentPoint) -> status` (fmi2DoStep)."""
+        return partial(self._raw["fmi2DoStep"], self._slave.component)
+
+    def _references(self, names: list[str]):
+        return (ctypes.c_uint * len(names))(*(self.model.variables[n].value_reference for n in names))
+
+    # ---- failures ---------------------------------------------------------------------------
+    def failure(self, function: str, status: int, time: float | None, variable: str | None = None) -> FmiError:
+        """The typed error for a failed call; remembers the status so that close() obeys FMI."""
+        self._broken = max(self._broken, Status(status) if status in Status._value2member_map_ else Status.FATAL)
+        where = f"{self.name}.{variable}" if variable else self.name
+        # the FMU's own words, without the instance name they may start with; where the model
+        # explained at fmi2Error, a wrapper's generic fmi2Fatal line adds nothing
+        worst_explained = Status.ERROR if any(level == Status.ERROR for level, _ in self.messages) else Status.FATAL
+        said = [text.removeprefix(f"{self.name}: ") for level, text in self.messages if level <= worst_explained]
+        return FmiError(function, status_name(status), where, time, "; ".join(dict.fromkeys(said)))
+
+    def _check(self, function: str, status: int, variable: str | None = None) -> None:
+        if status > Status.WARNING:
+            raise self.failure(function, status, self.time, variable)

@@ -1,0 +1,69 @@
+"""Reading an FMU's modelDescription.xml without instantiating it (for validation)."""
+
+from __future__ import annotations
+
+import functools
+import zipfile
+from pathlib import Path
+
+from fmpy import read_model_description
+
+from ..model.fmu import ModelInfo, Variable
+
+MAX_DESCRIPTION_BYTES = 64 * 2**20  # an unpacked modelDescription.xml larger than this is refused
+
+
+class ModelFileError(Exception):
+    """The file is not a readable FMI 2.0 FMU; the message says why (for validation)."""
+
+
+def read_model_info(path: str | Path) -> ModelInfo:
+    """Inspect an FMU file (cached on path, size and modification time)."""
+    path = Path(path).resolve()
+    try:
+        stat = path.stat()
+    except OSError:
+        raise ModelFileError("file not found") from None
+    if not path.is_file():
+        raise ModelFileError("not a file")
+    return _read_model_info(path, stat.st_size, stat.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=64)
+def _read_model_info(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
+    _check_archive(path)
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises bare Exceptions for malformed XML
+        raise ModelFileError(f"unreadable modelDescription.xml ({str(exc)[:200]})") from None
+    if not str(md.fmiVersion).startswith("2."):
+        raise ModelFileError(f"FMI version {md.fmiVersion}, not 2.0")
+    variables = {}
+    for v in md.modelVariables:
+        if not v.name:
+            raise ModelFileError("a ScalarVariable without a name in modelDescription.xml")
+        variables[v.name] = Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
+                                     v.description or "", v.start)
+    inputs = frozenset(v.name for v in md.modelVariables if v.causality == "input")
+    feedthrough = {}
+    for unknown in md.outputs:
+        # FMI 2.0: without a `dependencies` attribute an output depends on every input
+        deps = unknown.dependencies
+        feedthrough[unknown.variable.name] = inputs if deps is None else frozenset(d.name for d in deps) & inputs
+    cs = md.coSimulation
+    return ModelInfo(path, md.guid, cs.modelIdentifier if cs else "", cs is not None, variables, feedthrough)
+
+
+def _check_archive(path: Path) -> None:
+    try:
+        with zipfile.ZipFile(path) as archive:
+            info = archive.getinfo("modelDescription.xml")
+    except zipfile.BadZipFile:
+        raise ModelFileError("not an FMU (not a zip archive)") from None
+    except KeyError:
+        raise ModelFileError("not an FMU (no modelDescription.xml in the archive)") from None
+    except OSError as exc:
+        raise ModelFileError(f"cannot read the file ({exc.strerror or exc})") from None
+    if info.file_size > MAX_DESCRIPTION_BYTES:
+        raise ModelFileError(f"modelDescription.xml unpacks to {info.file_size >> 20} MiB, more than "
+                             f"{MAX_DESCRIPTION_BYTES >> 20} MiB")

@@ -1,0 +1,19 @@
+"""Names shared by the SSP reader and writer: namespaces, annotation types, file names."""
+
+SSD_NAME = "SystemStructure.ssd"
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+COSIM_ANNOTATION = "org.antiresonance.cosim"  # ours: step, algorithm and recording, for a lossless round trip
+OSP_ANNOTATION = "com.opensimulationplatform"  # libcosim's: the fixed step it reads
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "ar": "urn:antiresonance-swimmer-cosim:ssp-annotations:1",  # our annotation's elements
+}
+TYPES = ("Real", "Integer", "Boolean", "String")
+
+
+def qualified(prefix: str, tag: str) -> str:
+    return f"{{{NS[prefix]}}}{tag}"

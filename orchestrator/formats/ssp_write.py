@@ -1,0 +1,147 @@
+"""A Scenario as an SSP 1.0 archive: SystemStructure.ssd and the FMUs under resources/.
+
+The SSD carries components with typed connectors, connections, inline ParameterBindings for every
+value the scenario sets, and a DefaultExperiment whose annotations give the communication step
+twice: as libcosim's `com.opensimulationplatform` FixedStepAlgorithm (so `cosim run` and
+`CosimExecution.from_ssp_file` need no step argument) and in our own `org.antiresonance.cosim`,
+which also keeps the algorithm and what to record, so that scenario -> SSP -> scenario is lossless.
+libcosim parses the SSD with literal prefixes ("ssd:", "ssc:", "ssv:", "osp:"): use exactly those.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import zipfile
+from pathlib import Path
+from typing import Any
+
+from lxml import etree
+
+from ..errors import UserError
+from ..files import atomic_write
+from ..model.scenario import Component, Scenario
+from .ssp_names import COSIM_ANNOTATION, FMU_TYPE, NS, OSP_ANNOTATION, SSD_NAME, TYPES, qualified
+
+# FMI 2 causality -> SSP connector kind; other causalities (local, independent) get no connector.
+_KIND_OF_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter",
+                      "calculatedParameter": "calculatedParameter"}
+_NOT_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]")  # characters XML 1.0 cannot hold
+
+
+def write_ssp(scenario: Scenario, path: str | os.PathLike) -> Path:
+    """Write `scenario` as an SSP archive at `path`, atomically: the whole archive appears, or
+    (on any failure) nothing new does."""
+    path = Path(path)
+    if path.is_dir():
+        raise UserError(f"{path}: is a directory, expected an archive file name such as {path / 'system.ssp'}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise UserError(f"{path}: cannot write the archive, folder {parent} does not exist")
+    resources = _resource_names(scenario)
+    ssd = etree.tostring(_ssd_tree(scenario, resources, name=path.stem), xml_declaration=True,
+                         encoding="UTF-8", pretty_print=True)
+
+    def write(out) -> None:
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as archive:
+            archive.writestr(SSD_NAME, ssd)
+            for fmu, member in resources.items():
+                archive.write(fmu, member)
+
+    try:
+        return atomic_write(path, write)
+    except OSError as exc:
+        raise UserError(f"{path}: cannot write the archive ({exc.strerror or exc})") from None
+
+
+def _xml_text(text: str) -> str:
+    """Text an XML attribute can hold (control characters become U+FFFD)."""
+    return _NOT_XML.sub("\ufffd", text)
+
+
+def _resource_names(scenario: Scenario) -> dict[Path, str]:
+    """Archive member for each distinct FMU file; same-named different files get a suffix."""
+    names: dict[Path, str] = {}
+    for component in scenario.components.values():
+        fmu = Path(component.fmu)
+        if fmu in names:
+            continue
+        if not fmu.is_file():
+            raise UserError(f"component {component.name}: fmu {fmu} does not exist (run `orchestrator build`?)")
+        member, n = f"resources/{fmu.name}", 1
+        while member in names.values():
+            n += 1
+            member = f"resources/{fmu.stem}_{n}{fmu.suffix}"
+        names[fmu] = member
+    return names
+
+
+def _ssd_tree(scenario: Scenario, resources: dict[Path, str], name: str) -> etree._Element:
+    root = etree.Element(qualified("ssd", "SystemStructureDescription"), nsmap=NS, name=_xml_text(name),
+                         version="1.0", generationTool="antiresonance-swimmer-cosim orchestrator export")
+    if scenario.description:
+        root.set("description", _xml_text(scenario.description))
+    system = etree.SubElement(root, qualified("ssd", "System"), name=_xml_text(name))
+    elements = etree.SubElement(system, qualified("ssd", "Elements"))
+    for component in scenario.components.values():
+        elements.append(_component_element(component, resources[Path(component.fmu)]))
+    if scenario.connections:
+        connections = etree.SubElement(system, qualified("ssd", "Connections"))
+        for c in scenario.connections:
+            etree.SubElement(connections, qualified("ssd", "Connection"), startElement=c.source,
+                             startConnector=c.output, endElement=c.target, endConnector=c.input)
+    root.append(_default_experiment(scenario))
+    return root
+
+
+def _component_element(component: Component, source: str) -> etree._Element:
+    variables = component.model.variables
+    element = etree.Element(qualified("ssd", "Component"), name=component.name, type=FMU_TYPE, source=source)
+    connectors = etree.SubElement(element, qualified("ssd", "Connectors"))
+    for v in variables.values():
+        if v.causality in _KIND_OF_CAUSALITY and v.type in TYPES:
+            connector = etree.SubElement(connectors, qualified("ssd", "Connector"), name=v.name,
+                                         kind=_KIND_OF_CAUSALITY[v.causality])
+            etree.SubElement(connector, qualified("ssc", v.type))
+    if component.parameters:
+        bindings = etree.SubElement(element, qualified("ssd", "ParameterBindings"))
+        values = etree.SubElement(etree.SubElement(bindings, qualified("ssd", "ParameterBinding")),
+                                  qualified("ssd", "ParameterValues"))
+        parameter_set = etree.SubElement(values, qualified("ssv", "ParameterSet"), version="1.0", name=component.name)
+        parameters = etree.SubElement(parameter_set, qualified("ssv", "Parameters"))
+        for key, value in component.parameters.items():
+            kind = variables[key].type
+            if kind not in TYPES:  # an SSP Enumeration value is a name; FMI 2 sets an integer
+                raise UserError(f"component {component.name}: {key} is an {kind}, which SSP export does not support")
+            parameter = etree.SubElement(parameters, qualified("ssv", "Parameter"), name=key)
+            etree.SubElement(parameter, qualified("ssv", kind), value=_format_value(kind, value))
+    return element
+
+
+def _format_value(kind: str, value: Any) -> str:
+    if kind == "Real":
+        return repr(float(value))  # repr round-trips a double exactly
+    if kind == "Integer":
+        return str(int(value))
+    if kind == "Boolean":
+        return "true" if value else "false"
+    return _xml_text(str(value))
+
+
+def _default_experiment(scenario: Scenario) -> etree._Element:
+    experiment = scenario.experiment
+    element = etree.Element(qualified("ssd", "DefaultExperiment"), startTime=repr(float(experiment.start)),
+                            stopTime=repr(float(experiment.stop)))
+    annotations = etree.SubElement(element, qualified("ssd", "Annotations"))
+    osp = etree.SubElement(annotations, qualified("ssc", "Annotation"), type=OSP_ANNOTATION)
+    etree.SubElement(etree.SubElement(osp, qualified("osp", "Algorithm")), qualified("osp", "FixedStepAlgorithm"),
+                     baseStepSize=repr(float(experiment.step)))
+    ours = etree.SubElement(annotations, qualified("ssc", "Annotation"), type=COSIM_ANNOTATION)
+    cosim = etree.SubElement(ours, qualified("ar", "CoSimulation"), step=repr(float(experiment.step)),
+                             algorithm=experiment.algorithm)
+    record = etree.SubElement(cosim, qualified("ar", "Record"), all="true" if scenario.record is None else "false")
+    if scenario.record_interval is not None:
+        record.set("interval", repr(float(scenario.record_interval)))
+    for variable in scenario.record or ():
+        etree.SubElement(record, qualified("ar", "Variable"), name=variable)
+    return element

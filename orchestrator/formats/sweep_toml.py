@@ -1,0 +1,38 @@
+"""Sweep files (TOML) -> SweepSpec: tables and key names; the values are the validator's."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..model.keys import SWEEP_KEYS
+from ..model.problems import ProblemList
+from ..model.values import suggestion
+from ..sweep.spec import SweepSpec
+from .toml_source import read_toml
+
+TABLES = ("vary", "derive", "constants", "metrics", "experiment")
+
+
+def read_sweep_toml(path: str | Path) -> SweepSpec:
+    path = Path(path)
+    data, lines = read_toml(path, "sweep file")
+    problems = ProblemList(lines.label)
+    for key in data:
+        if key not in SWEEP_KEYS:
+            problems.add(key, f"unknown key{suggestion(key, SWEEP_KEYS)}", lines.line(key))
+    tables = {}
+    for name in TABLES:
+        value = data.get(name, {})
+        if not isinstance(value, dict):
+            problems.add(name, "must be a table", lines.line(name))
+            value = {}
+        tables[name] = value
+    for name in ("vary", "metrics"):
+        if name not in data:
+            problems.add(name, f"missing: a [{name}] table is needed")
+    scenario = data.get("scenario")
+    if not isinstance(scenario, str):
+        problems.add("scenario", "missing: the path of the scenario file (relative to the sweep file)",
+                     lines.line("scenario"))
+        scenario = None
+    return SweepSpec(path.resolve(), lines, scenario, **tables, problems=tuple(problems.items))

@@ -1,0 +1,13 @@
+"""The co-simulation master: generic over FMUs, Gauss–Seidel (default) or Jacobi.
+
+    result = run(scenario)        # -> Result; a run that stops early keeps its rows
+
+Parts, each prebuilt once so that the per-step path is bare FMI calls and a few list operations:
+`exchange` (the shared value buffer, readers and input feeds), `policies` (in which order
+instances are fed, stepped and read), `recorder` (rows every N steps), `loop` (the time loop,
+its interrupt flag and why a run stopped).
+"""
+
+from .run import run
+
+__all__ = ["run"]

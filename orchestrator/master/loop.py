@@ -1,0 +1,58 @@
+"""The time loop: t = t0 + (k-1)*h exactly, a step, a finiteness check, a row every N steps, and a
+progress report after each chunk of steps (outside the per-step path)."""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+from contextlib import contextmanager
+
+from . import stops
+from .exchange import Exchange
+from .recorder import Recorder
+
+CHUNKS = 200  # progress reports per run
+
+
+def time_loop(policy, exchange: Exchange, recorder: Recorder, t0: float, h: float, n_steps: int,
+              interrupted: list, progress=None):
+    """Run n_steps; returns None, or the SimulationStopped that ended the run early. `progress(k)`
+    is called after every n_steps/CHUNKS steps; `interrupted` turns non-empty on Ctrl-C."""
+    values, dot, isfinite = exchange.array, exchange.array.dot, math.isfinite
+    step, record, every = policy.step, recorder.record, recorder.every
+    if not isfinite(dot(values)) and (bad := exchange.non_finite()):  # NaN/inf anywhere makes v.v non-finite
+        return stops.non_finite(exchange, bad, t0)
+    record()
+    chunk = max(1, n_steps // CHUNKS)
+    for first in range(1, n_steps + 1, chunk):
+        for k in range(first, min(first + chunk, n_steps + 1)):
+            t = t0 + (k - 1) * h
+            failure = step(t, h)
+            if failure is not None:
+                return stops.failed(failure, t, h)
+            if not isfinite(dot(values)) and (bad := exchange.non_finite()):
+                return stops.non_finite(exchange, bad, t0 + k * h)
+            if k % every == 0:
+                record()
+            if interrupted:
+                return stops.interrupted(t0 + k * h)
+        if progress is not None:
+            progress(k)
+    return None
+
+
+@contextmanager
+def sigint_as_flag():
+    """While a run holds FMUs, SIGINT appends to the yielded list instead of raising
+    KeyboardInterrupt (which pythonfmu would turn into fmi2Fatal inside an FMU call); outside the
+    main thread, a no-op. The run checks the flag between FMU calls."""
+    flag: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: flag.append(signum))
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)

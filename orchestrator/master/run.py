@@ -1,0 +1,70 @@
+"""`run(scenario)`: instantiate every FMU, initialize, loop, return the Result."""
+
+from __future__ import annotations
+
+from contextlib import ExitStack
+
+from ..errors import Interrupted
+from ..fmi import FmuInstance, Status
+from ..model.graph import stepping_order
+from ..model.scenario import Scenario
+from ..results import Result
+from .exchange import Exchange
+from .loop import sigint_as_flag, time_loop
+from .policies import POLICIES
+from .recorder import Recorder
+
+
+def run(scenario: Scenario, progress=None) -> Result:
+    """Run the scenario; a run that stops early (an FMU's failure, Ctrl-C in the loop) returns its
+    rows so far with `stopped` set. Raises FmiError if an FMU cannot be instantiated or
+    initialized, Interrupted on Ctrl-C before the loop. `progress`, if given, has `start(n_steps)`
+    and is called with the number of steps done every so often."""
+    exp = scenario.experiment
+    recorded = scenario.recorded_variables()
+    every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
+    names = list(scenario.components)
+    order = stepping_order(names, scenario.connections) if exp.algorithm == "gauss-seidel" else names
+    with sigint_as_flag() as interrupted, ExitStack() as cleanup:
+        instances = {}
+        for name in order:
+            component = scenario.components[name]
+            instance = cleanup.enter_context(FmuInstance(name, component.model))
+            instances[name] = instance
+            instance.open(exp.start, exp.stop)
+            _stop_if(interrupted, f"while setting up {name}")
+            instance.set_values(component.parameters)
+            _stop_if(interrupted, f"while setting up {name}")
+        exchange = Exchange(instances, scenario.connections, recorded)
+        stages = [(inst, exchange.feeds[name], inst.stepper(), exchange.readers.get(name))
+                  for name, inst in instances.items()]
+        _initialize(stages, exp.start)
+        _stop_if(interrupted, "during initialization")
+        recorder = Recorder(exchange, exp.n_steps, every)
+        if progress is not None:
+            progress.start(exp.n_steps)
+        stopped = time_loop(POLICIES[exp.algorithm](stages), exchange, recorder, exp.start, exp.step, exp.n_steps,
+                            interrupted, progress)
+        return recorder.result(exchange, recorded, exp.start, exp.step, stopped)
+
+
+def _stop_if(interrupted: list, when: str) -> None:
+    if interrupted:
+        raise Interrupted(f"run interrupted {when}; nothing was computed")
+
+
+def _initialize(stages, start: float) -> None:
+    """Initialization mode: propagate values through feedthrough chains (loops were refused, so
+    one pass per instance suffices), then leave it."""
+    for instance, *_ in stages:
+        instance.enter_initialization_mode()
+    for _ in stages:
+        for instance, feed, _, read in stages:
+            for function, call in (("fmi2SetReal", feed), ("fmi2GetReal", read)):
+                if call is not None and (status := call()) > Status.WARNING:
+                    raise instance.failure(function, status, start)
+    for instance, *_ in stages:
+        instance.exit_initialization_mode()
+    for instance, _, _, read in stages:
+        if read is not None and (status := read()) > Status.WARNING:
+            raise instance.failure("fmi2GetReal", status, start)

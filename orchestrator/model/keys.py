@@ -1,0 +1,9 @@
+"""The one list of each kind of key a scenario or sweep file may hold, and what can be set."""
+
+SCENARIO_KEYS = ("description", "connections", "components", "experiment", "record")
+COMPONENT_KEYS = ("fmu", "parameters")
+EXPERIMENT_KEYS = ("start", "stop", "step", "algorithm")
+RECORD_KEYS = ("variables", "interval")
+SWEEP_KEYS = ("description", "scenario", "vary", "derive", "constants", "metrics", "experiment")
+ALGORITHMS = ("gauss-seidel", "jacobi")
+SETTABLE_CAUSALITIES = ("parameter", "input")

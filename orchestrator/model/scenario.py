@@ -1,0 +1,162 @@
+"""A validated scenario: frozen objects that the master runs and the writers export.
+
+Changes are made to the objects (`with_overrides`, `with_experiment`), checked by the same rules
+as a file's values (`check_assignment`, `experiment_problems`), and never by re-reading a file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .fmu import ModelInfo
+from .frozen import FrozenMap
+from .keys import ALGORITHMS, SETTABLE_CAUSALITIES
+from .problems import ProblemList
+from .values import suggestion, typed_value, with_article
+
+STEP_TOLERANCE = 1e-9  # relative: how close (stop - start)/step must be to a whole number
+TIME_RESOLUTION = 1e-6  # the spacing of doubles near the run's times, relative to the step, at most
+MAX_STEPS = 10**9  # a run of more communication steps than this is refused before it starts
+
+
+@dataclass(frozen=True)
+class Component:
+    name: str
+    fmu: Path  # absolute
+    parameters: FrozenMap  # parameters and input start values, typed for their FMI setter
+    model: ModelInfo = field(repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Connection:
+    source: str
+    output: str
+    target: str
+    input: str
+
+    def __str__(self) -> str:
+        return f"{self.source}.{self.output} -> {self.target}.{self.input}"
+
+
+@dataclass(frozen=True)
+class Experiment:
+    start: float
+    stop: float
+    step: float
+    algorithm: str = "gauss-seidel"
+
+    @property
+    def n_steps(self) -> int:
+        return round((self.stop - self.start) / self.step)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    label: str  # how messages name the scenario's file
+    path: Path  # the file (absolute)
+    description: str
+    components: FrozenMap  # name -> Component, in the order declared
+    connections: tuple[Connection, ...]
+    experiment: Experiment
+    record: tuple[str, ...] | None  # None: every Real output of every component
+    record_interval: float | None  # None: every communication step
+    warnings: tuple[str, ...] = ()
+    overrides: FrozenMap = field(default_factory=FrozenMap, repr=False)  # what with_overrides set, in order
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """The same scenario with more values set (`instance.name` -> value), each checked like a
+        file's value; a ScenarioError lists every refused one."""
+        if not overrides:
+            return self
+        problems = ProblemList(self.label)
+        changed: dict[str, dict[str, Any]] = {}
+        for dotted, value in overrides.items():
+            key = f"--set {dotted}"
+            component, _, name = str(dotted).partition(".")
+            if not name or component not in self.components:
+                hint = suggestion(component, self.components) if name else ""
+                problems.add(key, f"no component '{component}'{hint}" if name else "expected instance.name=value")
+                continue
+            problem, typed = check_assignment(component, self.components[component].model, name, value)
+            if problem:
+                problems.add(key, problem)
+            else:
+                changed.setdefault(component, {})[name] = typed
+        problems.raise_if_any()
+        components = {name: dataclasses.replace(c, parameters=c.parameters.replaced(changed[name]))
+                      if name in changed else c for name, c in self.components.items()}
+        return dataclasses.replace(self, components=FrozenMap(components),
+                                   overrides=self.overrides.replaced(overrides))
+
+    def with_experiment(self, **changes: Any) -> Scenario:
+        """The same scenario with experiment settings changed (start, stop, step, algorithm),
+        checked together with the recording interval."""
+        values = {**dataclasses.asdict(self.experiment), **changes}
+        problems = ProblemList(self.label)
+        for key, message in experiment_problems(values, self.record_interval):
+            problems.add(f"experiment.{key}" if key else "experiment", message)
+        problems.raise_if_any()
+        return dataclasses.replace(self, experiment=Experiment(**values))
+
+    def recorded_variables(self) -> list[str]:
+        if self.record is not None:
+            return list(self.record)
+        return [f"{c.name}.{v.name}" for c in self.components.values()
+                for v in c.model.variables.values() if v.causality == "output" and v.type == "Real"]
+
+
+def check_assignment(component: str, model: ModelInfo, name: str, value: Any) -> tuple[str | None, Any]:
+    """(problem or None, the value typed for its setter) of `component.name = value`."""
+    var = model.variables.get(name)
+    if var is None:
+        hint = suggestion(name, model.with_causality(*SETTABLE_CAUSALITIES), f"{component}.")
+        return f"{component} has no parameter or input '{name}'{hint}", None
+    if var.causality not in SETTABLE_CAUSALITIES or var.variability == "constant":
+        what = "a constant" if var.variability == "constant" else with_article(var.causality)
+        return f"{component}.{name} is {what}; only parameters and inputs can be set", None
+    problem, typed = typed_value(var.type, value)
+    return (f"{component}.{name} ({var.type}) {problem}", None) if problem else (None, typed)
+
+
+def experiment_problems(values: Mapping[str, Any], record_interval: float | None) -> list[tuple[str, str]]:
+    """(key or "", message) for each rule that start, stop, step, algorithm and the recording
+    interval break together; the values are finite numbers already."""
+    start, stop, step = values["start"], values["stop"], values["step"]
+    algorithm = values.get("algorithm", ALGORITHMS[0])
+    found = []
+    if algorithm not in ALGORITHMS:
+        found.append(("algorithm", f"{algorithm!r} is not one of {', '.join(ALGORITHMS)}"
+                                   f"{suggestion(str(algorithm), ALGORITHMS)}"))
+    if stop <= start:
+        return found + [("stop", f"stop = {stop:g} s must be after start = {start:g} s")]
+    if step <= 0:
+        return found + [("step", f"step = {step:g} s must be > 0")]
+    if step > stop - start:
+        return found + [("step", f"step = {step:g} s is longer than the run ({stop - start:g} s)")]
+    steps = (stop - start) / step
+    if steps > MAX_STEPS:
+        return found + [("step", f"{steps:.3g} steps of {step:g} s: more than the {MAX_STEPS:.0e} a run may take")]
+    resolution = math.ulp(max(abs(start), abs(stop)))  # spacing of doubles near the largest time
+    if resolution > TIME_RESOLUTION * step:  # the grid t0 + k*h would hold repeated or uneven times
+        return found + [("step", f"step = {step:g} s is too short for times near {max(abs(start), abs(stop)):g} s, "
+                                 f"which doubles resolve only to {resolution:g} s")]
+    if abs(steps - round(steps)) > STEP_TOLERANCE * steps:
+        nearest = (stop - start) / max(1, round(steps))
+        return found + [("step", f"stop - start = {stop - start:g} s is not a whole number of steps of {step:g} s "
+                                 f"(did you mean step = {nearest:.6g}?)")]
+    if record_interval is not None and (problem := record_interval_problem(record_interval, step)):
+        found.append(("step", f"the [record] interval {problem}"))
+    return found
+
+
+def record_interval_problem(interval: float, step: float) -> str | None:
+    """Why a recording interval does not fit the communication step, or None."""
+    ratio = interval / step
+    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+        return f"{interval:g} s must be a whole multiple of the step ({step:g} s)"
+    return None

@@ -1,0 +1,96 @@
+"""Resume: a content-addressed cache of finished sweep variants, one small JSON file each.
+
+The key hashes what decides a variant's result: the scenario after the variant's overrides (its
+components' FMU contents and parameter values, connections, experiment, recording), the swept
+values and the metric definitions. A file path or a sweep file's layout does not enter it, so
+renaming a folder or reordering the grid still finds the finished variants. Only successful
+variants are kept; each entry carries a checksum of its own content, and an entry that is
+unreadable, malformed or does not match its checksum is recomputed, never trusted.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from ..files import atomic_write, sha256_file
+from ..model.scenario import Scenario
+
+CACHE_FOLDER = ".sweep-cache"
+FORMAT = 2  # bump when what a record holds, or how metrics are computed, changes
+
+
+def file_digest(path: str | Path) -> str:
+    """sha256 of a file's bytes (cached on path, size and modification time)."""
+    stat = Path(path).stat()
+    return _file_digest(str(Path(path).resolve()), stat.st_size, stat.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=64)
+def _file_digest(path: str, _size: int, _mtime_ns: int) -> str:
+    return sha256_file(path)
+
+
+def variant_key(scenario: Scenario, values: dict[str, float], metrics: list) -> str:
+    content = {
+        "format": FORMAT,
+        "components": {name: {"fmu": file_digest(c.fmu), "parameters": dict(c.parameters)}
+                       for name, c in sorted(scenario.components.items())},
+        "connections": sorted(str(c) for c in scenario.connections),
+        "experiment": dataclasses.asdict(scenario.experiment),
+        "record": scenario.record,
+        "record_interval": scenario.record_interval,
+        "values": values,
+        "metrics": [dataclasses.asdict(metric) for metric in metrics],
+    }
+    return hashlib.sha256(json.dumps(content, sort_keys=True, default=repr).encode()).hexdigest()
+
+
+def _checksum(key: str, record: dict[str, Any]) -> str:
+    body = {k: v for k, v in record.items() if k != "checksum"}
+    return hashlib.sha256(json.dumps([key, body], sort_keys=True).encode()).hexdigest()
+
+
+def _well_formed(record: Any) -> bool:
+    return (isinstance(record, dict) and record.get("status") == "ok" and isinstance(record.get("message"), str)
+            and isinstance(record.get("metrics"), dict)
+            and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                    or isinstance(v, bool) for v in record["metrics"].values()))
+
+
+class SweepCache:
+    """Finished variants under `folder` (usually OUT/.sweep-cache), keyed by `variant_key`."""
+
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
+        self.unwritable: str | None = None  # why entries could not be stored (the sweep goes on without)
+
+    def _file(self, key: str) -> Path:
+        return self.folder / f"{key}.json"
+
+    def get(self, key: str) -> dict[str, Any] | None:
+        try:
+            record = json.loads(self._file(key).read_bytes())
+        except (OSError, ValueError, RecursionError):  # missing or unreadable: recomputed
+            return None
+        if not _well_formed(record) or record.get("checksum") != _checksum(key, record):
+            return None
+        return {k: v for k, v in record.items() if k != "checksum"}
+
+    def put(self, key: str, record: dict[str, Any]) -> None:
+        if record.get("status") != "ok" or self.unwritable:
+            return
+        stored = {**record, "checksum": _checksum(key, record)}
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            atomic_write(self._file(key), json.dumps(stored))
+        except OSError as exc:
+            self.unwritable = f"{self._file(key)}: {exc.strerror or exc}"
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self.folder.glob("*.json")) if self.folder.is_dir() else 0

@@ -1,0 +1,117 @@
+"""Running a sweep: every variant not already in OUT/.sweep-cache, then OUT/summary.csv.
+
+Variants run in this process (workers=1), on a local process pool (the default: all cores) or on
+Dask (`dask` is an address or "local:N"). A variant's own failure is recorded in its row and the
+sweep goes on. Finished variants are cached as they finish, so rerunning an interrupted sweep
+computes only the missing ones.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..files import atomic_write
+from .cache import CACHE_FOLDER, SweepCache, file_digest, variant_key
+from .executors import LocalPoolExecutor, SerialExecutor, WorkerLost
+from .spec import Sweep, Variant
+from .variant import VariantJob, failed, run_variant
+
+SUMMARY = "summary.csv"
+
+
+@dataclass
+class SweepSummary:
+    columns: list[str]
+    rows: list[dict[str, Any]]  # one per variant, in grid order
+    computed: int  # variants run this time
+    reused: int  # variants taken from the cache of an earlier run
+    path: Path | None = None  # summary.csv
+    cache_problem: str | None = None  # why finished variants could not be cached, if they could not
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        return [row for row in self.rows if row["status"] != "ok"]
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write atomically: a reader never sees a half-written file."""
+        text = io.StringIO()
+        writer = csv.writer(text, lineterminator="\n")
+        writer.writerow(self.columns)
+        for row in self.rows:
+            writer.writerow([_csv_value(row.get(column)) for column in self.columns])
+        return atomic_write(Path(path), text.getvalue())
+
+
+def _csv_value(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def run_sweep(sweep: Sweep, out_dir: str | Path, workers: int | None = None, dask: str | None = None,
+              progress: bool = True, retries: int = 2) -> SweepSummary:
+    """Run every variant not already in OUT/.sweep-cache, write OUT/summary.csv, return the summary.
+    A variant's own failure is recorded in its row; the sweep goes on."""
+    out_dir = Path(out_dir)
+    cache = SweepCache(out_dir / CACHE_FOLDER)
+    digests = {name: file_digest(c.fmu) for name, c in sweep.scenario.components.items()}
+    records: dict[str, dict[str, Any]] = {}
+    jobs: dict[str, VariantJob] = {}
+    keys: list[str] = []
+    for variant in sweep.variants:
+        scenario = sweep.variant_scenario(variant)
+        values = {**sweep.constants, **variant.values}
+        key = variant_key(scenario, values, list(sweep.metrics))
+        keys.append(key)
+        if key in records or key in jobs:
+            continue
+        cached = cache.get(key)
+        if cached is not None:
+            records[key] = cached
+        else:
+            jobs[key] = VariantJob(scenario, sweep.metrics, values, digests if dask else None)
+    reused = len(records)
+    if jobs:
+        with _executor(workers, dask, sweep, digests, retries) as executor, \
+                _progress(sweep.path.stem, len(jobs), progress) as bar:
+            for key, outcome in executor.map_unordered(run_variant, jobs):
+                record = failed(outcome.message) if isinstance(outcome, WorkerLost) else outcome
+                cache.put(key, record)
+                records[key] = record
+                bar.update(1)
+    rows = [_row(sweep, variant, records[key]) for variant, key in zip(sweep.variants, keys, strict=True)]
+    summary = SweepSummary(sweep.columns, rows, computed=len(jobs), reused=reused, cache_problem=cache.unwritable)
+    summary.path = summary.to_csv(out_dir / SUMMARY)
+    return summary
+
+
+def _row(sweep: Sweep, variant: Variant, record: dict[str, Any]) -> dict[str, Any]:
+    row: dict[str, Any] = dict(variant.values)
+    for metric in sweep.metrics:
+        row[metric.name] = record["metrics"].get(metric.name)
+    row["status"], row["message"] = record["status"], record["message"]
+    return row
+
+
+def _executor(workers: int | None, dask: str | None, sweep: Sweep, digests: dict[str, str], retries: int):
+    if dask:
+        from .executors.dask import DaskExecutor
+
+        files = {digests[name]: c.fmu for name, c in sweep.scenario.components.items()}
+        return DaskExecutor(dask, files, retries=retries)
+    if workers == 1:
+        return SerialExecutor()
+    return LocalPoolExecutor(workers, retries=retries)
+
+
+def _progress(label: str, total: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=label, disable=not enabled, unit="variant", file=sys.stderr, dynamic_ncols=True)

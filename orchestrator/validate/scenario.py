@@ -1,0 +1,216 @@
+"""ScenarioSpec -> Scenario: every problem at once, each naming the file, the line, the key and,
+where one exists, a did-you-mean. The same checks for every front end (TOML, SSP)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from ..build.library import FmuReferenceError, resolve_fmu_reference
+from ..fmi.model_description import ModelFileError, read_model_info
+from ..model.frozen import FrozenMap
+from ..model.graph import feedthrough_cycle
+from ..model.keys import ALGORITHMS
+from ..model.problems import ProblemList
+from ..model.scenario import (
+    Component,
+    Connection,
+    Experiment,
+    Scenario,
+    check_assignment,
+    experiment_problems,
+    record_interval_problem,
+)
+from ..model.spec import ComponentSpec, ScenarioSpec
+from ..model.values import suggestion, with_article
+
+
+def validate_scenario(spec: ScenarioSpec, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """The Scenario a spec describes, with `overrides` (instance.name -> value) applied; a
+    ScenarioError lists every problem of the spec and of the overrides."""
+    return _Validator(spec).scenario(dict(overrides or {}))
+
+
+class _Validator:
+    def __init__(self, spec: ScenarioSpec):
+        self.spec, self.lines = spec, spec.lines
+        self.problems = ProblemList(spec.lines.label)
+        self.problems.extend(list(spec.problems))
+        self.warnings: list[str] = []
+        self.unreadable: set[str] = set()  # components whose FMU could not be read: not reported twice
+        self.experiment_valid = False  # the record interval is checked against a valid step only
+
+    def problem(self, key: str, message: str, *path) -> None:
+        self.problems.add(key, message, self.lines.line(*path) if path else None)
+
+    def scenario(self, overrides: dict[str, Any]) -> Scenario:
+        components = {c.name: c for c in map(self.component, self.spec.components) if c is not None}
+        experiment = self.experiment()
+        connections = self.connections(components)
+        record, interval = self.record(components, experiment)
+        for dotted, value in overrides.items():
+            self.override(dotted, value, components)
+        if not self.problems:
+            self.unconnected_inputs(components, connections)
+            self.feedthrough_loops(components, connections)
+        self.problems.raise_if_any()
+        scenario = Scenario(self.lines.label, self.spec.path, self.spec.description, FrozenMap(components),
+                            tuple(connections), experiment, record, interval, tuple(self.warnings))
+        return scenario.with_overrides(overrides)  # checked above with the file's problems
+
+    # ---- components and values --------------------------------------------------------------
+    def component(self, spec: ComponentSpec) -> Component | None:
+        where = ("components", spec.name)
+        model = self.model(spec, where) if spec.fmu else None
+        if model is None:
+            self.unreadable.add(spec.name)
+            return None
+        typed = {}
+        for name, value in spec.parameters.items():
+            problem, converted = check_assignment(spec.name, model, name, value)
+            if problem:
+                self.problem(f"components.{spec.name}.parameters.{name}", problem, *where, "parameters", name)
+            else:
+                typed[name] = converted
+        return Component(spec.name, model.path, FrozenMap(typed), model)
+
+    def model(self, spec: ComponentSpec, where: tuple):
+        key = f"components.{spec.name}.fmu"
+        try:
+            path = resolve_fmu_reference(spec.fmu, self.spec.base)
+            model = read_model_info(path)
+        except (FmuReferenceError, ModelFileError) as exc:
+            hint = " (run `orchestrator build`?)" if str(exc) == "file not found" and "fmus" in spec.fmu else ""
+            self.problem(key, f"{spec.fmu}: {exc}{hint}", *where, "fmu")
+            return None
+        if not model.co_simulation:
+            self.problem(key, f"{spec.fmu}: not a Co-Simulation FMU (no <CoSimulation> element)", *where, "fmu")
+            return None
+        return model
+
+    def override(self, dotted: str, value: Any, components: dict[str, Component]) -> None:
+        key = f"--set {dotted}"
+        component, _, name = dotted.partition(".")
+        if not name:
+            self.problem(key, "expected instance.name=value")
+        elif component in self.unreadable:
+            return
+        elif component not in components:
+            self.problem(key, f"no component '{component}'{suggestion(component, components)}")
+        else:
+            problem, _ = check_assignment(component, components[component].model, name, value)
+            if problem:
+                self.problem(key, problem)
+
+    # ---- experiment ---------------------------------------------------------------------------
+    def experiment(self) -> Experiment:
+        fallback = Experiment(0.0, 1.0, 1.0)
+        spec = self.spec.experiment
+        if spec is None:
+            self.problem("experiment", "an [experiment] table with `stop` and `step` is needed")
+            return fallback
+        values = {"start": 0.0 if spec.start is None else spec.start, "stop": spec.stop, "step": spec.step,
+                  "algorithm": spec.algorithm or ALGORITHMS[0]}
+        for key in ("stop", "step"):
+            if values[key] is None and not self._reported("experiment", key):
+                self.problem(f"experiment.{key}", "missing (seconds)", "experiment", key)
+        if any(v is None for v in values.values()):
+            return fallback
+        found = experiment_problems(values, None)
+        for key, message in found:
+            self.problem(f"experiment.{key}" if key else "experiment", message, "experiment", key)
+        self.experiment_valid = not found
+        return fallback if found else Experiment(**values)
+
+    def _reported(self, *path) -> bool:
+        """Whether the front end already reported this key (a value it could not read)."""
+        line = self.lines.lines.get(path)
+        return any(p.line == line and p.key == ".".join(path) for p in self.spec.problems) if line else False
+
+    # ---- connections ----------------------------------------------------------------------------
+    def connections(self, components: dict[str, Component]) -> list[Connection]:
+        found, fed = [], {}
+        for spec in self.spec.connections:
+            connection, text, where = spec.connection, spec.text, ("connections", spec.index)
+            ok = self.endpoint(text, components, connection.source, connection.output, "output", where)
+            ok &= self.endpoint(text, components, connection.target, connection.input, "input", where)
+            target = f"{connection.target}.{connection.input}"
+            if ok and target in fed:
+                first, first_line = fed[target]
+                self.problem("connections", f'"{text}": {target} is fed twice (also by "{first}"'
+                             f'{f" on line {first_line}" if first_line else ""})', *where)
+            elif ok:
+                fed[target] = text, self.lines.line(*where)
+                found.append(connection)
+        return found
+
+    def endpoint(self, text: str, components: dict[str, Component], component: str, name: str, role: str,
+                 where: tuple) -> bool:
+        key = f'connections: "{text}"'
+        if component in self.unreadable:
+            return False
+        if component not in components:
+            self.problem(key, f"no component '{component}'{suggestion(component, components)}", *where)
+            return False
+        model = components[component].model
+        var = model.variables.get(name)
+        if var is None:
+            hint = suggestion(name, model.with_causality(role), f"{component}.")
+            self.problem(key, f"{component} has no {role} '{name}'{hint}", *where)
+            return False
+        if var.causality != role:
+            direction = "start at an output" if role == "output" else "end at an input"
+            self.problem(key, f"{component}.{name} is {with_article(var.causality)}; a connection must {direction}",
+                         *where)
+            return False
+        if var.type != "Real":
+            self.problem(key, f"{component}.{name} is {var.type}; only Real variables can be connected", *where)
+            return False
+        return True
+
+    def unconnected_inputs(self, components: dict[str, Component], connections: list[Connection]) -> None:
+        fed = {(c.target, c.input) for c in connections}
+        for c in components.values():
+            for name in c.model.with_causality("input"):
+                if (c.name, name) not in fed:
+                    start = c.parameters.get(name, c.model.variables[name].start)
+                    line = self.lines.line("components", c.name)
+                    where = f"{self.lines.label}:{line}" if line else self.lines.label
+                    self.warnings.append(f"{where}: components.{c.name}: input {c.name}.{name} is not connected; "
+                                         f"its start value {start} is used")
+
+    def feedthrough_loops(self, components: dict[str, Component], connections: list[Connection]) -> None:
+        cycle = feedthrough_cycle(components, connections)
+        if cycle:
+            outputs = {f"{c.source}.{c.output}" for c in connections}
+            start = next(i for i, node in enumerate(cycle) if node in outputs)
+            cycle = cycle[start:] + cycle[:start]
+            first = next(s for s in self.spec.connections if f"{s.connection.source}.{s.connection.output}" in cycle)
+            self.problem("connections", "direct-feedthrough loop " + " -> ".join(cycle + cycle[:1])
+                         + " (every output in it depends directly on an input in it)", "connections", first.index)
+
+    # ---- recording -------------------------------------------------------------------------------
+    def record(self, components: dict[str, Component], experiment: Experiment):
+        spec = self.spec.record
+        for index, dotted in enumerate(spec.variables or ()):
+            self.recorded(dotted, components, ("record", "variables", index))
+        if spec.interval is not None and self.experiment_valid and (
+                problem := record_interval_problem(spec.interval, experiment.step)):
+            self.problem("record.interval", problem, "record", "interval")
+        return spec.variables, spec.interval
+
+    def recorded(self, dotted: str, components: dict[str, Component], where: tuple) -> None:
+        component, _, name = dotted.partition(".")
+        if component in self.unreadable:
+            return
+        if component not in components:
+            self.problem("record.variables", f"'{dotted}': no component '{component}'"
+                         f"{suggestion(component, components)}", *where)
+            return
+        model = components[component].model
+        var = model.variables.get(name)
+        if var is None:
+            hint = suggestion(name, model.variables, f"{component}.")
+            self.problem("record.variables", f"{component} has no variable '{name}'{hint}", *where)
+        elif var.type != "Real":
+            self.problem("record.variables", f"{dotted} is {var.type}; only Real variables are recorded", *where)
