@@ -14,7 +14,6 @@ Run: .venv/bin/python benchmarks/master_overhead.py
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import shutil
 import sys
@@ -30,10 +29,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from antiresonance.blocks.chain_dynamics import LinkChain, Rk4Integrator  # noqa: E402
-from orchestrator.fmi import read_model_info  # noqa: E402
+from orchestrator.loading import load_scenario, parse_scenario  # noqa: E402
 from orchestrator.master import run  # noqa: E402
-from orchestrator.prebuild import build_fmus_named_by  # noqa: E402
-from orchestrator.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
+from orchestrator.model.scenario import Scenario  # noqa: E402
 from tests.fixtures.test_fmus import build_test_fmus, oscillator_scenario  # noqa: E402
 
 FIG2 = ROOT / "scenarios" / "fig2_sine_2hz.toml"
@@ -56,7 +54,7 @@ def per_step(function, short: int, long: int) -> float:
 
 def with_steps(scenario: Scenario, n: int) -> Scenario:
     exp = scenario.experiment
-    return dataclasses.replace(scenario, experiment=dataclasses.replace(exp, stop=exp.start + n * exp.step))
+    return scenario.with_experiment(stop=exp.start + n * exp.step)
 
 
 def bare_fmpy_loop(scenario: Scenario, n: int) -> np.ndarray:
@@ -66,7 +64,7 @@ def bare_fmpy_loop(scenario: Scenario, n: int) -> np.ndarray:
     slaves, dirs = {}, []
     try:
         for name, component in scenario.components.items():
-            model = read_model_info(component.fmu)
+            model = component.model
             dirs.append(extract(str(component.fmu)))
             slave = FMU2Slave(guid=model.guid, unzipDirectory=dirs[-1], modelIdentifier=model.model_identifier,
                               instanceName=name)
@@ -175,8 +173,7 @@ def fig2_against_solve_ivp(scenario: Scenario) -> float:
 
 def main() -> None:
     compare_overhead("integrator pair (test FMUs)", integrator_pair(), 2_000, 40_000)
-    build_fmus_named_by(FIG2)
-    fig2 = load_scenario(FIG2)
+    fig2 = load_scenario(FIG2)  # builds the library FMUs it names if they are missing or stale
     compare_overhead("fig2 Sine -> Swimmer", fig2, 500, 5_000)
     fig2_against_solve_ivp(fig2)
 

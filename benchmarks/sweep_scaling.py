@@ -13,9 +13,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from orchestrator.build import ensure_fresh
-from orchestrator.scenario import fmu_paths
-from orchestrator.sweep import load_sweep, run_sweep
+from orchestrator.loading import load_sweep
+from orchestrator.sweep import run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "fig2_sine_2hz.toml"
@@ -45,7 +44,6 @@ def main() -> None:
     parser.add_argument("--variants", type=int, default=20)
     parser.add_argument("--stop", type=float, default=5.0, help="seconds simulated per variant")
     args = parser.parse_args()
-    ensure_fresh(fmu_paths(SCENARIO))
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "scaling.toml"
         path.write_text(SWEEP.format(scenario=SCENARIO, stop=args.stop, variants=args.variants))

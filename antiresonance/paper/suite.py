@@ -11,9 +11,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from orchestrator.formats.loading import load_scenario, load_sweep
+from orchestrator.loading import load_scenario, load_sweep
 from orchestrator.master import run
 from orchestrator.sweep import run_sweep
+from orchestrator.validate import regrid
 
 from . import section3, section4
 from .claims import Claim, render_report, write_report
@@ -27,7 +28,7 @@ def _sweep_rows(name: str, suite: dict, suite_dir: Path, out: Path, quick: bool,
     keeps its row with NaN metrics, and the report lists it."""
     sweep = load_sweep(suite_dir / suite["figures"][name])
     if quick and name in suite.get("quick", {}):
-        sweep = sweep.with_grid(suite["quick"][name])
+        sweep = regrid(sweep, suite["quick"][name])
     summary = run_sweep(sweep, out / name, workers=workers, progress=progress)
     metric_names = [m.name for m in sweep.metrics]
     rows = []

@@ -23,7 +23,8 @@ def add_arguments(parser) -> None:
 
 
 def main(args) -> int:
-    from ..sweep import load_sweep, run_sweep
+    from ..loading import load_sweep
+    from ..sweep import run_sweep
 
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers {args.workers}: need at least 1 worker")

@@ -14,8 +14,8 @@ def add_arguments(parser) -> None:
 
 def load(args):
     """The scenario of `args.scenario` with `args.set` applied; warnings printed."""
-    from ..formats.loading import load_scenario
     from ..formats.overrides import parse_assignments
+    from ..loading import load_scenario
 
     overrides = parse_assignments(args.set)
     scenario = load_scenario(args.scenario, overrides)

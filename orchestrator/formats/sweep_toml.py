@@ -6,8 +6,8 @@ from pathlib import Path
 
 from ..model.keys import SWEEP_KEYS
 from ..model.problems import ProblemList
+from ..model.spec import SweepSpec
 from ..model.values import suggestion
-from ..sweep.spec import SweepSpec
 from .toml_source import read_toml
 
 TABLES = ("vary", "derive", "constants", "metrics", "experiment")

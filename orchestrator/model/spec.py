@@ -72,3 +72,18 @@ class ScenarioSpec:
     experiment: ExperimentSpec | None = None  # None: no [experiment] at all
     record: RecordSpec = RecordSpec()
     problems: tuple[Problem, ...] = ()  # what the front end could not read (reported with the rest)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What a sweep file says (values as written), with where it says it."""
+
+    path: Path
+    lines: Any  # LineMap
+    scenario: str | None
+    vary: dict[str, Any]
+    derive: dict[str, Any]
+    constants: dict[str, Any]
+    metrics: dict[str, Any]
+    experiment: dict[str, Any]
+    problems: tuple = ()

@@ -1,6 +1,6 @@
 """Parameter sweeps: a sweep file names a scenario, the values to vary and the metrics to compute.
 
-    sweep = load_sweep("scenarios/fig5_frequency_sweep.toml")       # validates; ScenarioError lists all
+    sweep = orchestrator.loading.load_sweep("scenarios/fig5_frequency_sweep.toml")  # ScenarioError lists all
     summary = run_sweep(sweep, "out/fig5", workers=None, dask=None)  # -> SweepSummary, out/fig5/summary.csv
 
 Parts: `spec` (Sweep, Variant, Metric), `expressions` (safe [derive] arithmetic), `metric_kinds`
@@ -13,7 +13,7 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {"CACHE_FOLDER": ".cache", "Metric": ".spec", "Sweep": ".spec", "Variant": ".spec",
-            "SweepSummary": ".run", "run_sweep": ".run", "load_sweep": "..formats.loading"}
+            "SweepSummary": ".run", "run_sweep": ".run"}
 __all__ = list(_EXPORTS)
 
 

@@ -60,6 +60,7 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, workers: int | None = None, das
     """Run every variant not already in OUT/.sweep-cache, write OUT/summary.csv, return the summary.
     A variant's own failure is recorded in its row; the sweep goes on."""
     out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)  # the CLI has checked it already; API callers need not
     cache = SweepCache(out_dir / CACHE_FOLDER)
     digests = {name: file_digest(c.fmu) for name, c in sweep.scenario.components.items()}
     records: dict[str, dict[str, Any]] = {}

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from ..model.scenario import Scenario
+from ..model.spec import SweepSpec
 
 
 @dataclass(frozen=True)
@@ -30,21 +30,6 @@ class Variant:
 
 
 @dataclass(frozen=True)
-class SweepSpec:
-    """What a sweep file says (values as written), with where it says it."""
-
-    path: Path
-    lines: Any  # LineMap
-    scenario: str | None
-    vary: dict[str, Any]
-    derive: dict[str, Any]
-    constants: dict[str, Any]
-    metrics: dict[str, Any]
-    experiment: dict[str, Any]
-    problems: tuple = ()
-
-
-@dataclass(frozen=True)
 class Sweep:
     path: Path
     scenario: Scenario  # the base scenario with the sweep's [experiment] applied
@@ -53,7 +38,7 @@ class Sweep:
     constants: dict[str, float]
     metrics: tuple[Metric, ...]
     variants: tuple[Variant, ...]
-    spec: SweepSpec = field(repr=False, compare=False)  # for with_grid
+    spec: SweepSpec = field(repr=False, compare=False)  # what the file said: validate.regrid starts there
 
     @property
     def parameter_columns(self) -> list[str]:
@@ -62,13 +47,6 @@ class Sweep:
     @property
     def columns(self) -> list[str]:
         return [*self.parameter_columns, *(metric.name for metric in self.metrics), "status", "message"]
-
-    def with_grid(self, grid: dict[str, Any]) -> Sweep:
-        """The same sweep with some swept names given other values (lists or grid tables); the
-        scenario is neither read nor validated again."""
-        from ..validate.sweep import regrid
-
-        return regrid(self, grid)
 
     def variant_scenario(self, variant: Variant) -> Scenario:
         """The base scenario with the variant's values set (checked when the sweep was validated)."""

@@ -12,27 +12,29 @@ from typing import Any
 import numpy as np
 
 from ..errors import ScenarioError
+from ..formats.scenario_file import read_scenario_spec
 from ..model.keys import SETTABLE_CAUSALITIES
 from ..model.problems import ProblemList
 from ..model.scenario import Experiment, Scenario, check_assignment, experiment_problems
+from ..model.spec import SweepSpec
 from ..model.values import shown, suggestion
 from ..sweep.expressions import CONSTANTS, Expression, ExpressionError
 from ..sweep.metric_kinds import KINDS, METRIC_KEYS
-from ..sweep.spec import Metric, Sweep, SweepSpec, Variant
+from ..sweep.spec import Metric, Sweep, Variant
 from .names import DOTTED, IDENTIFIER
+from .scenario import validate_scenario
 
 MAX_VARIANTS = 1_000_000  # a grid of more variants is refused before it is built
 
 
 def validate_sweep(spec: SweepSpec) -> Sweep:
-    from ..formats.loading import load_scenario  # a sweep names a scenario file of any format
-
     problems = ProblemList(spec.lines.label)
     problems.extend(list(spec.problems))
     scenario = None
     if spec.scenario is not None:
         try:
-            scenario = load_scenario(spec.path.parent / spec.scenario)
+            # a sweep names a scenario file of any format
+            scenario = validate_scenario(read_scenario_spec(spec.path.parent / spec.scenario))
         except ScenarioError as exc:
             for text in exc.problems:
                 problems.add("scenario", text, spec.lines.line("scenario"))
@@ -40,11 +42,12 @@ def validate_sweep(spec: SweepSpec) -> Sweep:
 
 
 def regrid(sweep: Sweep, grid: dict[str, Any]) -> Sweep:
-    """`sweep` with other values for some swept names (the scenario is reused as it is)."""
+    """`sweep` with other values for some swept names (lists or grid tables, as in a file); the
+    scenario is neither read nor validated again."""
     problems = ProblemList(sweep.spec.lines.label)
     for name in grid:
         if name not in sweep.grid:
-            problems.add("with_grid", f"'{name}' is not swept{suggestion(name, sweep.grid)}")
+            problems.add("regrid", f"'{name}' is not swept{suggestion(name, sweep.grid)}")
     problems.raise_if_any()
     spec = dataclasses.replace(sweep.spec, vary={**sweep.spec.vary, **grid}, problems=())
     return _SweepValidator(spec, problems).sweep(sweep.scenario, experiment_applied=True)

@@ -23,7 +23,7 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from orchestrator.analysis.metrics import dominant_frequency, mean_over_periods
-from orchestrator.formats.loading import load_scenario, parse_scenario
+from orchestrator.loading import load_scenario, parse_scenario
 from orchestrator.master import run
 from tests.fixtures.paths import FIXTURES, SCENARIOS
 

@@ -23,8 +23,8 @@ from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 from libcosimpy.CosimObserver import CosimObserver
 
 from orchestrator.analysis.metrics import dominant_frequency, mean_over_periods
-from orchestrator.formats.loading import parse_scenario
 from orchestrator.formats.ssp_write import write_ssp
+from orchestrator.loading import parse_scenario
 from orchestrator.master import run
 from tests.fixtures.paths import FIXTURES, SCENARIOS
 

@@ -19,11 +19,12 @@ from lxml import etree
 
 from orchestrator.cli import main
 from orchestrator.errors import ScenarioError, UserError
-from orchestrator.formats.loading import load_scenario
 from orchestrator.formats.ssp_names import NS
 from orchestrator.formats.ssp_write import write_ssp
+from orchestrator.loading import load_scenario
 from orchestrator.master import run
 from orchestrator.results import read_csv
+from orchestrator.validate.scenario import _Validator as Validator
 from tests.fixtures.paths import SCENARIOS
 
 # Every kind of value a scenario can hold: Real and Boolean parameters, a start time, Jacobi, and a
@@ -335,3 +336,60 @@ def test_ssd_against_the_schema_is_refused_with_lines(built_fmus, tmp_path):
     line = next(i + 1 for i, text in enumerate(FOREIGN_SSD.splitlines()) if 'kind="input"' in text)
     with pytest.raises(ScenarioError, match=rf"SystemStructure.ssd:{line}: not valid SSP 1.0: .*'kind' is required"):
         load_scenario(folder)
+
+
+# The same five mistakes, made once in a scenario file and once in the SSD exported from it, and the
+# key of the problem each must give; the SSD line named is the one of the element holding the mistake.
+SAME_MISTAKES = [  # (TOML before, after), (SSD before, after), key
+    (("m1 = 6e-4", "m11 = 6e-4"), ('name="m1">', 'name="m11">'), "components.plant.parameters.m11"),
+    (("f = 3.0", 'f = "fast"'), ('<ssv:Real value="3.0"/>', '<ssv:String value="fast"/>'),
+     "components.source.parameters.f"),
+    (('"source.y -> plant.u"', '"source.y -> plant.uu"'), ('endConnector="u"', 'endConnector="uu"'), "connections"),
+    (('"plant.vx"', '"plant.vxx"'), ('name="plant.vx"', 'name="plant.vxx"'), "record.variables"),
+    (("interval = 4e-3", "interval = 3e-3"), ('interval="0.004"', 'interval="0.003"'), "record.interval"),
+]
+
+
+def _broken(text: str, edits) -> str:
+    for before, after in edits:
+        assert text.count(before) == 1, before
+        text = text.replace(before, after)
+    return text
+
+
+def _by_key(lines: list[str], label) -> dict[str, tuple[int, str]]:
+    """{problem key: (line, whole message without its place)}, every line being `label:LINE: key: ...`."""
+    found = [re.fullmatch(rf"{re.escape(str(label))}:(\d+): (([\w.]+): .*)", line) for line in lines]
+    assert all(found), lines
+    return {match.group(3): (int(match.group(1)), match.group(2)) for match in found}
+
+
+def test_the_same_mistakes_in_toml_and_ssp_give_the_same_problems_from_one_validator(
+        every_kind, tmp_path, monkeypatch):
+    folder = tmp_path / "ssp"
+    with zipfile.ZipFile(write_ssp(load_scenario(every_kind), tmp_path / "every_kind.ssp")) as zf:
+        zf.extractall(folder)
+    ssd = folder / "SystemStructure.ssd"
+    ssd_text = _broken(ssd.read_text(), [ssd_edit for _, ssd_edit, _ in SAME_MISTAKES])
+    ssd.write_text(ssd_text)
+    toml = tmp_path / "broken.toml"
+    toml_text = _broken(every_kind.read_text(), [toml_edit for toml_edit, _, _ in SAME_MISTAKES])
+    toml.write_text(toml_text)
+
+    specs, real_validate = [], Validator.scenario
+    monkeypatch.setattr(Validator, "scenario", lambda self, *a: specs.append(self.spec) or real_validate(self, *a))
+    problems = {}
+    for path in (toml, folder):
+        with pytest.raises(ScenarioError) as caught:
+            load_scenario(path)
+        problems[path] = caught.value.problems
+    assert len(specs) == 2  # both front ends hand their spec to the one validator
+
+    from_toml, from_ssd = _by_key(problems[toml], toml), _by_key(problems[folder], ssd)
+    assert sorted(from_toml) == sorted(from_ssd) == sorted(key for _, _, key in SAME_MISTAKES)
+    ssd_lines = ssd_text.splitlines()
+    for (_, toml_wrong), (_, ssd_wrong), key in SAME_MISTAKES:
+        assert from_toml[key][1] == from_ssd[key][1]  # word for word
+        assert toml_wrong in toml_text.splitlines()[from_toml[key][0] - 1], key
+        line = from_ssd[key][0]  # the element's start tag, or the value element just inside it
+        assert ssd_wrong in ssd_lines[line - 1] or ssd_wrong in ssd_lines[line], key

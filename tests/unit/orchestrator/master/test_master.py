@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 
 from antiresonance.blocks.chain_dynamics import LinkChain
 from orchestrator.errors import ScenarioError
-from orchestrator.formats.loading import load_scenario, parse_scenario
+from orchestrator.loading import load_scenario, parse_scenario
 from orchestrator.master import run
 from orchestrator.model import Experiment
 from orchestrator.model.graph import stepping_order

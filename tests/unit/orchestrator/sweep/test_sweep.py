@@ -20,10 +20,12 @@ import pytest
 
 from orchestrator import cli
 from orchestrator.errors import ScenarioError
-from orchestrator.sweep import CACHE_FOLDER, load_sweep, run_sweep
+from orchestrator.loading import load_sweep
+from orchestrator.sweep import CACHE_FOLDER, run_sweep
 from orchestrator.sweep import run as sweep_module
 from orchestrator.sweep.executors import LocalPoolExecutor, WorkerLost
 from orchestrator.sweep.expressions import Expression, ExpressionError
+from orchestrator.validate import regrid
 from tests.fixtures.paths import ROOT
 
 FIG2 = ROOT / "scenarios" / "fig2_sine_2hz.toml"
@@ -103,11 +105,11 @@ speed = {{ kind = "mean_abs", signal = "plant.vx", window = 5.0, frequency = "so
     assert set(sweep.variants[0].overrides) == {"source.f", "plant.m1", "plant.m2"}
 
 
-def test_with_grid_replaces_the_values_of_a_swept_name(short_sweep):
-    quick = short_sweep.with_grid({"source.f": [2.5]})
+def test_regrid_replaces_the_values_of_a_swept_name(short_sweep):
+    quick = regrid(short_sweep, {"source.f": [2.5]})
     assert [v.values["source.f"] for v in quick.variants] == [2.5, 2.5]
     with pytest.raises(ScenarioError, match=r"'source\.g' is not swept \(did you mean source\.f\?\)"):
-        short_sweep.with_grid({"source.g": [1.0]})
+        regrid(short_sweep, {"source.g": [1.0]})
 
 
 BROKEN = f"""\
@@ -346,7 +348,7 @@ def test_a_changed_metric_or_experiment_is_not_taken_from_the_cache(short_sweep,
     changed_metric = load_sweep(write(tmp_path, text, "changed.toml"))
     assert run_sweep(changed_metric, tmp_path, workers=1, progress=False).computed == 6
     longer = load_sweep(write(tmp_path, SHORT_SWEEP.replace("stop = 2.0", "stop = 2.5"), "longer.toml"))
-    assert run_sweep(longer.with_grid({"source.f": [2.0]}), tmp_path, workers=1, progress=False).computed == 2
+    assert run_sweep(regrid(longer, {"source.f": [2.0]}), tmp_path, workers=1, progress=False).computed == 2
 
 
 def test_sigint_to_the_command_then_the_same_command_resumes(built_fmus, tmp_path):

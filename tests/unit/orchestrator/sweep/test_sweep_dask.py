@@ -18,7 +18,8 @@ distributed = pytest.importorskip("distributed")  # the `dask` extra; part of th
 from test_sweep import SHORT_SWEEP, write  # noqa: E402
 
 from orchestrator.errors import UserError  # noqa: E402
-from orchestrator.sweep import CACHE_FOLDER, load_sweep, run_sweep  # noqa: E402
+from orchestrator.loading import load_sweep  # noqa: E402
+from orchestrator.sweep import CACHE_FOLDER, run_sweep  # noqa: E402
 from orchestrator.sweep.cache import file_digest  # noqa: E402
 from orchestrator.sweep.executors import shipping  # noqa: E402
 from orchestrator.sweep.executors.dask import DaskExecutor  # noqa: E402

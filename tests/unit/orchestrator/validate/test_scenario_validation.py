@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from orchestrator.errors import ScenarioError
-from orchestrator.formats.loading import load_scenario, parse_scenario
 from orchestrator.formats.overrides import parse_value as parse_cli_value
+from orchestrator.loading import load_scenario, parse_scenario
 from tests.fixtures.paths import ROOT
 from tests.fixtures.test_fmus import build_test_fmus, two_blocks
 

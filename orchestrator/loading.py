@@ -1,0 +1,32 @@
+"""Loading a scenario or a sweep: a front end (orchestrator.formats) reads the file into a spec,
+then the one validator (orchestrator.validate) checks it against the FMUs it names."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from .formats.scenario_file import read_scenario_spec
+from .formats.scenario_toml import parse_scenario_text
+from .formats.sweep_toml import read_sweep_toml
+from .model.scenario import Scenario
+from .sweep.spec import Sweep
+from .validate import validate_scenario, validate_sweep
+
+__all__ = ["load_scenario", "load_sweep", "parse_scenario", "read_scenario_spec"]
+
+
+def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Read and validate a scenario file of any format; a ScenarioError lists every problem."""
+    return validate_scenario(read_scenario_spec(path), overrides)
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file and its scenario; a ScenarioError lists every problem."""
+    return validate_sweep(read_sweep_toml(path))
+
+
+def parse_scenario(text: str, path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Validate scenario TOML `text` as if it were the file `path` (relative FMU paths start there)."""
+    return validate_scenario(parse_scenario_text(text, path), overrides)
