@@ -17,8 +17,6 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
-import pythonfmu
-
 from ..errors import BuildError, UserError
 
 BUILD_OPTIONS = ("--handle-state", "--serialize-state", "--no-external-tool")
@@ -43,7 +41,8 @@ class Block:
     @property
     def guid(self) -> str:
         """A hash of everything that decides the FMU's bytes."""
-        digest = hashlib.sha256(f"{RECIPE}\0{pythonfmu.__version__}\0{' '.join(BUILD_OPTIONS)}\0".encode())
+        pythonfmu = importlib.metadata.version("pythonfmu")  # not imported: `run` only checks a stamp
+        digest = hashlib.sha256(f"{RECIPE}\0{pythonfmu}\0{' '.join(BUILD_OPTIONS)}\0".encode())
         for path in (self.script, *self.bundled):
             digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
         return str(uuid.UUID(bytes=digest.digest()[:16]))
