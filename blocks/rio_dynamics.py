@@ -11,6 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+# The paper's f_o reach 20 Hz. The substep shrinks as 1/f_o, so the cost of a step grows with it:
+# at 1 kHz a 1 ms step takes 63 substeps, at 1e300 Hz it would never end.
+MAX_F_O = 1000.0  # Hz
+
 
 @dataclass(frozen=True)
 class RioParameters:
@@ -26,9 +30,16 @@ class RioParameters:
                  if not math.isfinite(value)]
         if math.isfinite(self.f_o) and self.f_o <= 0:
             found.append(f"f_o must be > 0 Hz, got {self.f_o!r}")
+        elif math.isfinite(self.f_o) and self.f_o > MAX_F_O:
+            found.append(f"f_o must be <= {MAX_F_O:g} Hz, got {self.f_o!r}: the RK4 substep is 0.1/w_o, so each "
+                         f"step would take {self.substeps(1e-3):.3g} substeps per ms")
         if math.isfinite(self.mu) and self.mu < 0:
             found.append(f"mu must be >= 0, got {self.mu!r}")
         return found
+
+    def substeps(self, h: float) -> int:
+        """RK4 substeps over a step h: substeps <= min(1 ms, 0.1/w_o)."""
+        return max(1, math.ceil(h / min(1e-3, 0.1 / self.omega_o) - 1e-9))
 
     @property
     def omega_o(self) -> float:
@@ -55,7 +66,7 @@ def rio_output(state, p: RioParameters) -> float:
 def rio_advance(state, y: float, h: float, p: RioParameters):
     """RK4 over one communication step h with y held; substeps <= min(1 ms, 0.1/w_o).
     Written out on four floats: this is the Rio FMU's hot path."""
-    steps = max(1, math.ceil(h / min(1e-3, 0.1 / p.omega_o) - 1e-9))
+    steps = p.substeps(h)
     dt = h / steps
     half, sixth = 0.5 * dt, dt / 6.0
     x1, x2, x3, x4 = state

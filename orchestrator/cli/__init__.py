@@ -8,20 +8,27 @@ traceback for any of them.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 
 from ..errors import OrchestratorError, UserError
-from . import build, export, reproduce, run, sweep, validate
+from ..signals import stop_signals_raise
 from .command import Command
 
-COMMANDS: tuple[Command, ...] = (build.COMMAND, validate.COMMAND, run.COMMAND, sweep.COMMAND, export.COMMAND,
-                                 reproduce.COMMAND)
+# The commands, in the order `--help` lists them: each is the module of this package of that name
+# (hyphens become underscores), holding its `COMMAND`. Imported inside main(), so that Ctrl-C while
+# they load is handled like any other.
+COMMANDS = ("build", "validate", "run", "sweep", "export", "reproduce")
+
+
+def commands() -> list[Command]:
+    return [importlib.import_module(f".{name.replace('-', '_')}", __name__).COMMAND for name in COMMANDS]
 
 
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="orchestrator", description="FMI 2.0 co-simulation: run, sweep, export.")
     sub = top.add_subparsers(dest="command", required=True)
-    for command in COMMANDS:
+    for command in commands():
         p = sub.add_parser(command.name, help=command.help, description=command.help)
         command.add_arguments(p)
         p.set_defaults(main=command.main)
@@ -30,6 +37,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     try:
+        stop_signals_raise()
         args = parser().parse_args(argv)
         return int(args.main(args) or 0)
     except UserError as exc:

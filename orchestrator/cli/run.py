@@ -5,7 +5,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from ..errors import UserError
+from ..errors import Interrupted, UserError
+from ..signals import stop_signals_as_flag
 from .command import Command, add_set_argument, free_for_file, output_dir
 from .progress import RunProgress
 from .validate import load
@@ -25,24 +26,31 @@ def main(args) -> int:
     out = output_dir(args.out)
     for name in ("result.csv", "result.png"):
         free_for_file(out / name)
-    started = time.perf_counter()
-    progress = RunProgress(str(args.scenario))
-    try:
-        result = run(scenario, progress)
-    finally:
-        progress.close()
-    seconds = time.perf_counter() - started
-    try:
-        csv = result.to_csv(out / "result.csv")
-    except OSError as exc:
-        raise UserError(f"{out / 'result.csv'}: cannot write: {exc.strerror or exc}") from None
-    if not args.no_plot and len(result) > 1:
-        from ..results.plot import plot_result  # matplotlib only when a plot is wanted
+    # From here on a stop signal only raises a flag (the run checks its own between FMU calls), so
+    # the rows computed are always written and no stale file looks like this run's.
+    with stop_signals_as_flag() as interrupted:
+        started = time.perf_counter()
+        progress = RunProgress(str(args.scenario))
+        try:
+            result = run(scenario, progress)
+        finally:
+            progress.close()
+        seconds = time.perf_counter() - started
+        try:
+            csv = result.to_csv(out / "result.csv")
+        except OSError as exc:
+            raise UserError(f"{out / 'result.csv'}: cannot write: {exc.strerror or exc}") from None
+        if interrupted or args.no_plot or len(result) < 2:
+            (out / "result.png").unlink(missing_ok=True)
+        else:
+            from ..results.plot import plot_result  # matplotlib only when a plot is wanted
 
-        plot_result(result, out / "result.png", title=scenario.description or scenario.path.name)
+            plot_result(result, out / "result.png", title=scenario.description or scenario.path.name)
     if result.stopped is not None:
         print(f"wrote {csv} ({len(result)} rows computed before the stop)")
         raise result.stopped
+    if interrupted:
+        raise Interrupted(f"interrupted while writing the results; {csv} holds all {len(result)} rows")
     print(f"wrote {csv}: {len(result)} rows, {scenario.experiment.n_steps} steps in {seconds:.2f} s")
     return 0
 

@@ -4,9 +4,6 @@ progress report after each chunk of steps (outside the per-step path)."""
 from __future__ import annotations
 
 import math
-import signal
-import threading
-from contextlib import contextmanager
 
 from . import stops
 from .exchange import Exchange
@@ -18,7 +15,7 @@ CHUNKS = 200  # progress reports per run
 def time_loop(policy, exchange: Exchange, recorder: Recorder, t0: float, h: float, n_steps: int,
               interrupted: list, progress=None):
     """Run n_steps; returns None, or the SimulationStopped that ended the run early. `progress(k)`
-    is called after every n_steps/CHUNKS steps; `interrupted` turns non-empty on Ctrl-C."""
+    is called after every n_steps/CHUNKS steps; `interrupted` turns non-empty on Ctrl-C or SIGTERM."""
     values, dot, isfinite = exchange.array, exchange.array.dot, math.isfinite
     step, record, every = policy.step, recorder.record, recorder.every
     if not isfinite(dot(values)) and (bad := exchange.non_finite()):  # NaN/inf anywhere makes v.v non-finite
@@ -40,19 +37,3 @@ def time_loop(policy, exchange: Exchange, recorder: Recorder, t0: float, h: floa
         if progress is not None:
             progress(k)
     return None
-
-
-@contextmanager
-def sigint_as_flag():
-    """While a run holds FMUs, SIGINT appends to the yielded list instead of raising
-    KeyboardInterrupt (which pythonfmu would turn into fmi2Fatal inside an FMU call); outside the
-    main thread, a no-op. The run checks the flag between FMU calls."""
-    flag: list[int] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield flag
-        return
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: flag.append(signum))
-    try:
-        yield flag
-    finally:
-        signal.signal(signal.SIGINT, previous)

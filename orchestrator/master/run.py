@@ -9,8 +9,9 @@ from ..fmi import FmuInstance, Status
 from ..model.graph import stepping_order
 from ..model.scenario import Scenario
 from ..results import Result
+from ..signals import stop_signals_as_flag
 from .exchange import Exchange
-from .loop import sigint_as_flag, time_loop
+from .loop import time_loop
 from .policies import POLICIES
 from .recorder import Recorder
 
@@ -25,7 +26,7 @@ def run(scenario: Scenario, progress=None) -> Result:
     every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
     names = list(scenario.components)
     order = stepping_order(names, scenario.connections) if exp.algorithm == "gauss-seidel" else names
-    with sigint_as_flag() as interrupted, ExitStack() as cleanup:
+    with stop_signals_as_flag() as interrupted, ExitStack() as cleanup:
         instances = {}
         for name in order:
             component = scenario.components[name]

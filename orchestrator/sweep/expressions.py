@@ -20,6 +20,8 @@ _BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
 _UNARY = {ast.USub: operator.neg, ast.UAdd: operator.pos}
 
 
+MAX_LENGTH = 1000  # characters: a [derive] entry is a formula, not a program
+
 class ExpressionError(ValueError):
     """An expression that is not allowed or cannot be evaluated; the message is one line."""
 
@@ -29,13 +31,18 @@ class Expression:
 
     def __init__(self, text: str):
         self.text = text
+        if len(text) > MAX_LENGTH:
+            raise ExpressionError(f"longer than {MAX_LENGTH} characters ({len(text)}); use [constants] or "
+                                  "several [derive] entries")
         try:
             tree = ast.parse(text.strip(), mode="eval")
+            self._body = tree.body
+            self.names: list[str] = []
+            self._check(self._body)
         except SyntaxError as exc:
             raise ExpressionError(f"not an expression: {exc.msg}") from None
-        self._body = tree.body
-        self.names: list[str] = []
-        self._check(self._body)
+        except (RecursionError, MemoryError):  # the parser's and the walker's depth limits
+            raise ExpressionError("nested too deeply") from None
 
     def _check(self, node: ast.AST) -> None:
         if isinstance(node, ast.Constant):
@@ -63,6 +70,8 @@ class Expression:
             value = self._eval(self._body, values)
         except (ArithmeticError, ValueError) as exc:
             raise ExpressionError(f"cannot evaluate: {exc}") from None
+        except RecursionError:
+            raise ExpressionError("nested too deeply") from None
         if isinstance(value, complex):  # e.g. a negative number to a fractional power
             raise ExpressionError(f"evaluates to the complex number {value:g}")
         result = float(value)

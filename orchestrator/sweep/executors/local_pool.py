@@ -26,9 +26,12 @@ from .base import DEFAULT_RETRIES, WorkerLost
 _PR_SET_PDEATHSIG = 1
 
 
-def _worker_start(parent: int) -> None:
-    """Runs first in every worker: die with the parent, leave Ctrl-C to it."""
+def _worker_start(parent: int, scratch: str) -> None:
+    """Runs first in every worker: die with the parent, leave Ctrl-C to it, and keep temporary
+    files (unzipped FMUs) in the parent's scratch folder, which the parent removes however the
+    worker ends."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    tempfile.tempdir = scratch
     if sys.platform.startswith("linux"):
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
@@ -52,13 +55,15 @@ class LocalPoolExecutor:
         pending = dict(jobs)
         attempts: Counter[str] = Counter()
         fruitless = 0  # broken pools in a row that finished nothing (e.g. workers dying at start-up)
-        with tempfile.TemporaryDirectory(prefix="sweep-running-") as markers:
+        with tempfile.TemporaryDirectory(prefix="sweep-") as scratch:
+            markers = Path(scratch) / "running"
+            markers.mkdir()
             while pending:
-                finished = yield from self._one_pool(fn, pending, Path(markers))
+                finished = yield from self._one_pool(fn, pending, markers, scratch)
                 for key in finished:
                     del pending[key]
                 fruitless = 0 if finished else fruitless + 1
-                for marker in Path(markers).iterdir():  # jobs that were running when the pool broke
+                for marker in markers.iterdir():  # jobs that were running when the pool broke
                     key = _key_of_marker(marker.name)
                     marker.unlink()
                     attempts[key] += 1
@@ -71,11 +76,11 @@ class LocalPoolExecutor:
                         yield key, WorkerLost(f"worker processes died {fruitless} times in a row before finishing "
                                               "any variant")
 
-    def _one_pool(self, fn, pending: dict[str, Any], markers: Path):
+    def _one_pool(self, fn, pending: dict[str, Any], markers: Path, scratch: str):
         """Run `pending` on a fresh pool until done or broken; yields results, returns their keys."""
         finished: list[str] = []
         pool = ProcessPoolExecutor(max_workers=min(self.workers, len(pending)), mp_context=self._context,
-                                   initializer=_worker_start, initargs=(os.getpid(),))
+                                   initializer=_worker_start, initargs=(os.getpid(), scratch))
         interrupted = False
         try:
             futures = {pool.submit(_run_marked, fn, markers, key, job): key for key, job in pending.items()}

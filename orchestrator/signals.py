@@ -1,0 +1,55 @@
+"""Ctrl-C and SIGTERM, the same way everywhere: the command ends with exit 1 and one line.
+
+While a run holds FMUs or a result is being written, a stop signal only raises a flag that the
+code checks at safe points (between FMU calls; after a write has finished), so an FMU call is never
+torn and a file is never left half-written. Outside those sections a stop signal raises
+KeyboardInterrupt, which the CLI turns into its one line. A second signal while the flag is up
+aborts at once (exit 1): the way out of a step that takes too long.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+from contextlib import contextmanager
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def stop_signals_raise() -> None:
+    """SIGTERM behaves like Ctrl-C (KeyboardInterrupt) in the main thread from now on."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _raise_interrupt)
+
+
+@contextmanager
+def stop_signals_as_flag():
+    """Within the block, SIGINT/SIGTERM append to the yielded list instead of raising
+    KeyboardInterrupt (which pythonfmu would turn into fmi2Fatal inside an FMU call); a second one
+    aborts the process. Outside the main thread (no signals arrive there): a no-op."""
+    flag: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def note(signum, frame):
+        if flag:
+            os.write(sys.stderr.fileno(), b"error: interrupted again: aborting now\n")
+            os._exit(1)
+        flag.append(signum)
+
+    # only signals that would raise here: an ignored or default one (a sweep worker's Ctrl-C and
+    # SIGTERM, or SIGTERM in a script that did not ask for it) keeps its meaning
+    previous = {signum: signal.signal(signum, note) for signum in STOP_SIGNALS
+                if callable(signal.getsignal(signum))}
+    try:
+        yield flag
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
