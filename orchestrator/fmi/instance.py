@@ -23,6 +23,7 @@ from ..model.fmu import ModelInfo
 from .fmpy_bridge import raw_functions
 from .log_routing import arm_log_proxy, logging_callbacks, release_logging_callbacks
 from .status import Status, status_name
+from .teardown import free_slave, release_python_guard, unload_library
 
 _SETTERS = {"Real": ("fmi2SetReal", ctypes.c_double, float), "Integer": ("fmi2SetInteger", ctypes.c_int, int),
             "Enumeration": ("fmi2SetInteger", ctypes.c_int, int), "Boolean": ("fmi2SetBoolean", ctypes.c_int, int),
@@ -83,14 +84,11 @@ class FmuInstance:
         self._check("fmi2ExitInitializationMode", self._raw["fmi2ExitInitializationMode"](self._slave.component))
 
     def close(self) -> None:
-        """Terminate (if allowed), free the instance, delete the unzip folder."""
+        """Terminate and free the instance (as far as FMI allows), close the library, delete the
+        unzip folder."""
         try:
-            if self._instantiated and self._broken < Status.FATAL:
-                try:
-                    if self._initialized and self._broken < Status.ERROR:
-                        self._raw["fmi2Terminate"](self._slave.component)
-                finally:
-                    self._slave.freeInstance()
+            if self._slave is not None:
+                self._release_slave()
         finally:
             self._instantiated = self._initialized = False
             self._slave = None
@@ -98,6 +96,19 @@ class FmuInstance:
             if self._unzip_dir is not None:
                 shutil.rmtree(self._unzip_dir, ignore_errors=True)
                 self._unzip_dir = None
+
+    def _release_slave(self) -> None:
+        slave = self._slave
+        if not self._instantiated:  # loaded, but fmi2Instantiate failed or never ran
+            unload_library(slave)
+        elif self._broken >= Status.FATAL:  # FMI allows no more calls: instance and library stay
+            release_python_guard(slave)
+        else:
+            try:
+                if self._initialized and self._broken < Status.ERROR:
+                    self._raw["fmi2Terminate"](slave.component)
+            finally:
+                free_slave(slave)
 
     # ---- values (set-up path) ---------------------------------------------------------------
     def set_values(self, values: dict[str, Any]) -> None:

@@ -21,6 +21,7 @@ from scipy.integrate import solve_ivp
 
 from antiresonance.blocks.chain_dynamics import LinkChain
 from antiresonance.blocks.rio_dynamics import RioParameters, rio_output, rio_rhs
+from orchestrator.fmi import free_slave
 from orchestrator.fmi.log_routing import logging_callbacks, release_logging_callbacks
 
 BIN = Path(sys.executable).parent
@@ -74,7 +75,7 @@ class Slave:
     def close(self) -> None:
         if not self.fatal:  # after fmi2Fatal only fmi2FreeInstance is allowed
             self.fmu.terminate()
-        self.fmu.freeInstance()
+        free_slave(self.fmu)
         release_logging_callbacks(self._callbacks)
 
 
@@ -306,6 +307,7 @@ REFUSE_REPEATEDLY = """
 import gc, sys
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from orchestrator.fmi import free_slave
 md, unzipped = read_model_description(sys.argv[1]), extract(sys.argv[1])
 for i in range(30):
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
@@ -318,7 +320,7 @@ for i in range(30):
         fmu.exitInitializationMode()
     except Exception:
         pass
-    fmu.freeInstance()
+    free_slave(fmu)
     gc.collect()
     garbage = [object() for _ in range(10000)]
 """
