@@ -48,8 +48,15 @@ class FmuLibrary:
         return target
 
     def build(self, block: Block, force: bool = False) -> BuildOutcome:
-        outcome = build_block(block, self.fmus, force)
+        """Build `block` unless its FMU is up to date: the GUID in an FMU says which sources it was
+        built from, but only an FMU whose bytes are the ones this library recorded is believed."""
         stamp = _read_stamp(self.fmus)
+        entry, target = stamp.get(block.name), self.fmus / f"{block.name}.fmu"
+        try:
+            ours = isinstance(entry, dict) and sha256_file(target) == entry.get("sha256")
+        except OSError:
+            ours = False
+        outcome = build_block(block, self.fmus, force or not ours)
         stamp[block.name] = _stamp_entry(block, outcome.path)
         atomic_write(self.fmus / STAMP, json.dumps(stamp, indent=1, sort_keys=True))
         return outcome
