@@ -43,7 +43,8 @@ def test_a_folder_planted_where_an_ssp_used_to_be_unpacked_is_never_used(built_f
     tmpdir, marker = tmp_path / "shared-tmp", tmp_path / "PWNED"
     tmpdir.mkdir()
     archive = tmp_path / "fig2.ssp"
-    assert run_cli("export", str(SCENARIOS / "fig2_sine_2hz.toml"), "--ssp", str(archive), tmpdir=tmpdir).returncode == 0
+    exported = run_cli("export", str(SCENARIOS / "fig2_sine_2hz.toml"), "--ssp", str(archive), tmpdir=tmpdir)
+    assert exported.returncode == 0, exported.stderr
     # the attacker unpacks the same archive where the old scheme looked, and swaps in their FMU
     digest = hashlib.sha256(archive.read_bytes()).hexdigest()
     for planted in (tmpdir / "orchestrator-ssp" / digest, tmpdir / "orchestrator-ssp" / digest[:16]):
