@@ -43,3 +43,12 @@ class SimulationStopped(OrchestratorError, RuntimeError):
 
 class Interrupted(OrchestratorError, RuntimeError):
     """Ctrl-C (or SIGTERM) ended a command before it had results to keep."""
+
+
+def one_line(text: object) -> str:
+    """`text` as one printable line: newlines, NULs and other control characters written as
+    escapes (a key or a value from a file, or an FMU's log, may hold any of them)."""
+    text = str(text)
+    if text.isprintable():
+        return text
+    return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in text)

@@ -11,7 +11,7 @@ import argparse
 import importlib
 import sys
 
-from ..errors import OrchestratorError, UserError
+from ..errors import OrchestratorError, UserError, one_line
 from ..signals import stop_signals_raise
 from .command import Command
 
@@ -42,10 +42,10 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.main(args) or 0)
     except UserError as exc:
         for line in exc.problems:
-            print(f"error: {line}", file=sys.stderr)
+            print(f"error: {one_line(line)}", file=sys.stderr)
         return 2
     except OrchestratorError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {one_line(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)

@@ -8,7 +8,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import UserError
+from ..errors import UserError, one_line
 
 
 @dataclass(frozen=True)
@@ -44,4 +44,4 @@ def free_for_file(path: Path, option: str = "--out") -> None:
 
 def print_warnings(lines) -> None:
     for line in lines:
-        print(f"warning: {line}", file=sys.stderr)
+        print(f"warning: {one_line(line)}", file=sys.stderr)

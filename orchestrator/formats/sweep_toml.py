@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from ..model.keys import SWEEP_KEYS
@@ -36,3 +37,18 @@ def read_sweep_toml(path: str | Path) -> SweepSpec:
                      lines.line("scenario"))
         scenario = None
     return SweepSpec(path.resolve(), lines, scenario, **tables, problems=tuple(problems.items))
+
+
+_TOP_LEVEL_SCENARIO_KEY = re.compile(r"^[ \t]*(scenario|\"scenario\"|'scenario')[ \t]*=", re.MULTILINE)
+
+
+def looks_like_sweep(path: str | Path) -> bool:
+    """Whether a TOML file is a sweep file (it names a `scenario`, which a scenario file never
+    does; top-level keys come before the first table), without parsing it twice."""
+    try:
+        with open(path, "rb") as source:
+            head = source.read(1 << 16).decode("utf-8", errors="replace")
+    except OSError:
+        return False
+    head = head.split("\n[", 1)[0]  # the top-level keys only
+    return bool(_TOP_LEVEL_SCENARIO_KEY.search(head))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -101,7 +102,11 @@ class Scenario:
         for key, message in experiment_problems(values, self.record_interval):
             problems.add(f"experiment.{key}" if key else "experiment", message)
         problems.raise_if_any()
-        return dataclasses.replace(self, experiment=Experiment(**values))
+        changed = dataclasses.replace(self, experiment=Experiment(**values))
+        if problem := table_problem(changed):
+            problems.add("record", problem)
+        problems.raise_if_any()
+        return changed
 
     def recorded_variables(self) -> list[str]:
         if self.record is not None:
@@ -160,3 +165,26 @@ def record_interval_problem(interval: float, step: float) -> str | None:
     if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
         return f"{interval:g} s must be a whole multiple of the step ({step:g} s)"
     return None
+
+
+def physical_memory() -> int:
+    """Bytes of RAM of this machine (a large figure where the platform does not say)."""
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 1 << 40
+
+
+def table_problem(scenario: Scenario) -> str | None:
+    """Why the recorded table of `scenario` would not fit in memory, or None. A run keeps its rows
+    in memory twice (the exchange buffer's copies, then the named columns): refused above half
+    the machine's RAM, with the figure, before any FMU is loaded."""
+    exp = scenario.experiment
+    every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
+    rows, columns = exp.n_steps // every + 1, len(scenario.recorded_variables())
+    need, have = rows * (2 * columns + 1) * 8, physical_memory()
+    if need <= have // 2:
+        return None
+    return (f"the recorded table would take {need / 2**30:.3g} GiB ({rows:.3g} rows of {columns} variables), more "
+            f"than half of this machine's {have / 2**30:.3g} GiB: record fewer variables ([record] variables) or "
+            "fewer rows (a longer [record] interval)")

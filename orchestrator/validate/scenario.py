@@ -20,6 +20,7 @@ from ..model.scenario import (
     check_assignment,
     experiment_problems,
     record_interval_problem,
+    table_problem,
 )
 from ..model.spec import ComponentSpec, ScenarioSpec
 from ..model.values import suggestion, with_article
@@ -56,6 +57,9 @@ class _Validator:
         self.problems.raise_if_any()
         scenario = Scenario(self.lines.label, self.spec.path, self.spec.description, FrozenMap(components),
                             tuple(connections), experiment, record, interval, tuple(self.warnings))
+        if problem := table_problem(scenario):
+            self.problem("record", problem, "record")
+            self.problems.raise_if_any()
         return scenario.with_overrides(overrides)  # checked above with the file's problems
 
     # ---- components and values --------------------------------------------------------------
