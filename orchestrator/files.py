@@ -38,7 +38,8 @@ def atomic_write(path: str | os.PathLike, content: bytes | str | Callable[[Binar
     KeyboardInterrupt included, the temporary file is removed and `path` is untouched. The file
     gets the user's umask, as a plain open() would give it."""
     path = Path(path)
-    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    remove_left_behind(path.parent, f".{path.name}.")
+    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}-", suffix=".part", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as out:
             if callable(content):
@@ -95,3 +96,41 @@ def temporary_dir(prefix: str) -> Path:
     folder = Path(tempfile.mkdtemp(prefix=prefix))
     atexit.register(shutil.rmtree, folder, True)
     return folder
+
+
+def process_temporary_dir(prefix: str) -> Path:
+    """A new private temporary folder named `<prefix><pid>-...`; what a killed process left under
+    that name is removed first (see remove_left_behind)."""
+    folder = Path(tempfile.gettempdir())
+    remove_left_behind(folder, prefix)
+    return Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-", dir=folder))
+
+
+def remove_left_behind(folder: Path, prefix: str) -> None:
+    """Remove the entries `<prefix><pid>-...` of `folder` that are this user's and whose process
+    is gone: what a process killed outright (kill -9, a power cut) could not clean up itself."""
+    try:
+        entries = [e for e in os.scandir(folder) if e.name.startswith(prefix)]
+    except OSError:
+        return
+    for entry in entries:
+        pid = entry.name[len(prefix):].split("-", 1)[0]
+        if not pid.isdigit() or _alive(int(pid)):
+            continue
+        with contextlib.suppress(OSError):
+            if entry.stat(follow_symlinks=False).st_uid != os.getuid():
+                continue
+            if entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(entry.path, ignore_errors=True)
+            else:
+                os.unlink(entry.path)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import ctypes
 import shutil
-import tempfile
 import zipfile
 from collections import deque
 from functools import partial
@@ -19,6 +18,7 @@ from fmpy import extract
 from fmpy.fmi2 import FMU2Slave
 
 from ..errors import FmiError
+from ..files import process_temporary_dir
 from ..model.fmu import ModelInfo
 from .fmpy_bridge import raw_functions
 from .log_routing import arm_log_proxy, logging_callbacks, release_logging_callbacks
@@ -56,7 +56,7 @@ class FmuInstance:
 
     def open(self, start: float, stop: float) -> None:
         self.time = start
-        self._unzip_dir = tempfile.mkdtemp(prefix=f"fmu-{self.name}-")
+        self._unzip_dir = str(process_temporary_dir("fmu-"))  # also clears what killed runs left
         try:
             extract(str(self.model.path), unzipdir=self._unzip_dir)
         except (OSError, zipfile.BadZipFile) as exc:  # changed or damaged since validation read it

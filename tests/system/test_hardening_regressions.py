@@ -129,3 +129,25 @@ def test_python_sees_the_user_s_umask_on_results(built_fmus, tmp_path):
         capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert (out / "result.csv").stat().st_mode & 0o777 == 0o644
+
+
+def test_what_a_killed_run_left_behind_is_removed_by_the_next_one(built_fmus, tmp_path):
+    # once: partial .result.csv.* files and fmu-* folders stayed after kill -9, for good
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    scratch, out = tmp_path / "TMPDIR", tmp_path / "out"
+    scratch.mkdir()
+    out.mkdir()
+    left = [scratch / f"fmu-{dead.pid}-plant-x1y2", out / f".result.csv.{dead.pid}-abcd.part"]
+    left[0].mkdir()
+    (left[0] / "modelDescription.xml").write_text("<x/>")
+    left[1].write_text("time\n0.0\n")
+    running = [scratch / f"fmu-{os.getpid()}-plant-live", out / f".result.csv.{os.getpid()}-live.part"]
+    running[0].mkdir()
+    running[1].write_text("being written")
+    done = subprocess.run(orchestrator("run", str(SCENARIOS / "fig2_sine_2hz.toml"), "--out", str(out), "--no-plot"),
+                          capture_output=True, text=True, timeout=120, env={**os.environ, "TMPDIR": str(scratch)})
+    assert done.returncode == 0, done.stderr
+    assert not any(p.exists() for p in left)
+    assert all(p.exists() for p in running)  # a live process's files are its own
+    assert sorted(p.name for p in scratch.iterdir()) == [running[0].name]
