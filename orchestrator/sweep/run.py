@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..errors import OrchestratorError
 from ..files import atomic_write
 from .cache import CACHE_FOLDER, SweepCache, file_digest, variant_key
 from .executors import LocalPoolExecutor, SerialExecutor, WorkerLost
@@ -89,7 +90,11 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, workers: int | None = None, das
                 bar.update(1)
     rows = [_row(sweep, variant, records[key]) for variant, key in zip(sweep.variants, keys, strict=True)]
     summary = SweepSummary(sweep.columns, rows, computed=len(jobs), reused=reused, cache_problem=cache.unwritable)
-    summary.path = summary.to_csv(out_dir / SUMMARY)
+    try:
+        summary.path = summary.to_csv(out_dir / SUMMARY)
+    except OSError as exc:  # e.g. the disk is full: the rows are in the cache, the rerun writes them
+        raise OrchestratorError(f"{out_dir / SUMMARY}: cannot write: {exc.strerror or exc}; the finished variants "
+                                f"are kept in {out_dir / CACHE_FOLDER}: run the same command again") from None
     return summary
 
 

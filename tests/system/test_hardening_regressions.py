@@ -151,3 +151,24 @@ def test_what_a_killed_run_left_behind_is_removed_by_the_next_one(built_fmus, tm
     assert not any(p.exists() for p in left)
     assert all(p.exists() for p in running)  # a live process's files are its own
     assert sorted(p.name for p in scratch.iterdir()) == [running[0].name]
+
+
+def test_a_full_disk_while_writing_the_summary_is_one_line_and_keeps_the_variants(built_fmus, tmp_path, capsys,
+                                                                                   monkeypatch):
+    import orchestrator.files
+
+    sweep = sweep_file(tmp_path, SCENARIOS / "fig2_sine_2hz.toml")
+    real_write = orchestrator.files.atomic_write
+
+    def full_disk(path, content):
+        if path.name == "summary.csv":
+            raise OSError(28, "No space left on device")
+        return real_write(path, content)
+
+    monkeypatch.setattr("orchestrator.sweep.run.atomic_write", full_disk)
+    code, err = cli(capsys, "sweep", str(sweep), "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress")
+    assert code == 1
+    assert [line for line in err if line.startswith("error:")] == [
+        f"error: {tmp_path / 'out' / 'summary.csv'}: cannot write: No space left on device; the finished variants "
+        f"are kept in {tmp_path / 'out' / CACHE_FOLDER}: run the same command again"]
+    assert len(list((tmp_path / "out" / CACHE_FOLDER).glob("*.json"))) == 6
