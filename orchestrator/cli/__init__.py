@@ -48,5 +48,28 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {one_line(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
+        global _interrupted
+        _interrupted = True
         print("error: interrupted", file=sys.stderr)
         return 1
+
+
+_interrupted = False
+
+
+def entry() -> None:
+    """The `orchestrator` script: main(), then exit with its code. After a Ctrl-C the exit goes
+    through os._exit once the atexit handlers have run: CPython would otherwise end the process by
+    SIGINT (exit -2, 130 in a shell) whenever that KeyboardInterrupt had passed through an exec() of
+    a string (dataclasses and namedtuple do that while modules are imported), however it was
+    handled afterwards."""
+    code = main()
+    if _interrupted:
+        import atexit
+        import os
+
+        atexit._run_exitfuncs()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)

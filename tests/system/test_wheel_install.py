@@ -6,10 +6,17 @@ import shutil
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import pytest
 
 from tests.fixtures.paths import ROOT
+
+
+def _build_output(folder: str, names: list[str]) -> set[str]:
+    """What a checkout holds besides its sources (top level only: orchestrator/build is a package)."""
+    top = {".git", ".venv", "fmus", "results", "build", ".hypothesis"} if Path(folder) == ROOT else set()
+    return {n for n in names if n in top or n == "__pycache__" or n.endswith((".egg-info", "_cache"))}
 
 
 def _run(command, cwd, env, timeout=600) -> subprocess.CompletedProcess:
@@ -26,8 +33,7 @@ def installed(tmp_path_factory):
     env["ORCHESTRATOR_CACHE"] = str(base / "cache")  # the per-user cache, kept inside this test's folder
     # a copy of the tracked tree, so that setuptools' build/ folder lands there, not in the checkout
     source = base / "source"
-    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(
-        ".git", ".venv", "fmus", "results", "build", "*.egg-info", "__pycache__", ".*_cache"))
+    shutil.copytree(ROOT, source, ignore=_build_output)
     _run([sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "-q", "-w", str(base / "dist")], base, env)
     wheel = next((base / "dist").glob("*.whl"))
     _run([sys.executable, "-m", "venv", str(base / "venv")], base, env)
