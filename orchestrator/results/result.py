@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import csv
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import SimulationStopped
-from ..files import atomic_write
+from .csv_writer import write_csv
 
 
 @dataclass
@@ -31,21 +33,21 @@ class Result:
         return len(self.data)
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write atomically: a reader never sees a half-written file."""
+        """Write atomically (a reader never sees a half-written file), every value exactly (see
+        `csv_writer`)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-
-        def write(out) -> None:
-            out.write((",".join(self.columns) + "\n").encode("utf-8"))
-            np.savetxt(out, self.data, delimiter=",", fmt="%.17g")
-
-        return atomic_write(path, write)
+        return write_csv(path, self.columns, self.data)
 
 
 def read_csv(path: str | Path) -> Result:
-    """A Result from a result.csv written by `Result.to_csv`."""
+    """A Result from a result.csv written by `Result.to_csv` (numbers only; values bit for bit)."""
     path = Path(path)
-    with path.open(encoding="utf-8") as source:
-        columns = source.readline().strip().split(",")
-        data = np.loadtxt(source, delimiter=",", ndmin=2).reshape(-1, len(columns))
-    return Result(columns, data)
+    with path.open(encoding="utf-8", newline="") as source:
+        columns = next(csv.reader(source), None)
+        if not columns:
+            raise ValueError(f"{path}: no header line")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": a header-only file
+            data = np.loadtxt(source, delimiter=",", ndmin=2, comments=None)
+    return Result(columns, data.reshape(-1, len(columns)))

@@ -1,0 +1,76 @@
+"""result.csv writing speed: the bulk writer against the old way, measured in the same run.
+
+For a 200 s run's table at 1 ms (200 001 rows x 6 columns: time and five signals of mixed
+magnitudes), written to a temporary folder, best of REPEATS with the writers alternating (so that
+a busy machine slows all alike):
+  row-by-row   the csv module, one writerow per row (Python's repr of every float)
+  np.savetxt   fmt="%.17g", what Result.to_csv did before (one Python % per row)
+  bulk         orchestrator.results.csv_writer.write_csv (Result.to_csv now)
+and checks that the bulk file reads back bit for bit. Run: .venv/bin/python benchmarks/csv_writing.py
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from orchestrator.results import Result, read_csv  # noqa: E402
+from orchestrator.results.csv_writer import write_csv  # noqa: E402
+
+ROWS, SIGNALS, REPEATS = 200_001, 5, 3
+
+
+def table() -> Result:
+    rng = np.random.default_rng(0)
+    data = np.empty((ROWS, 1 + SIGNALS))
+    data[:, 0] = np.arange(ROWS) * 1e-3
+    data[:, 1:] = rng.standard_normal((ROWS, SIGNALS)) * 10.0 ** rng.integers(-6, 6, (ROWS, SIGNALS))
+    return Result(["time", *(f"block{i}.y" for i in range(SIGNALS))], data)
+
+
+def row_by_row(result: Result, path: Path) -> None:
+    with path.open("w", newline="") as out:
+        writer = csv.writer(out, lineterminator="\n")
+        writer.writerow(result.columns)
+        for row in result.data.tolist():
+            writer.writerow(row)
+
+
+def savetxt(result: Result, path: Path) -> None:
+    with path.open("wb") as out:
+        out.write((",".join(result.columns) + "\n").encode())
+        np.savetxt(out, result.data, delimiter=",", fmt="%.17g")
+
+
+def main() -> None:
+    result = table()
+    with tempfile.TemporaryDirectory() as folder:
+        paths = {name: Path(folder) / f"{name}.csv" for name in ("row-by-row", "np.savetxt", "bulk")}
+        writers = {"row-by-row": lambda p: row_by_row(result, p), "np.savetxt": lambda p: savetxt(result, p),
+                   "bulk": lambda p: write_csv(p, result.columns, result.data)}
+        best = dict.fromkeys(writers, float("inf"))
+        for _ in range(REPEATS):
+            for name, write in writers.items():
+                started = time.perf_counter()
+                write(paths[name])
+                best[name] = min(best[name], time.perf_counter() - started)
+        print(f"{ROWS} rows x {1 + SIGNALS} columns, best of {REPEATS}:")
+        for name, seconds in best.items():
+            size = paths[name].stat().st_size / 1e6
+            print(f"  {name:<11} {seconds * 1e3:8.1f} ms  {size:5.1f} MB  {size / seconds:6.1f} MB/s")
+        print(f"ratio row-by-row / bulk: {best['row-by-row'] / best['bulk']:.1f}x")
+        print(f"ratio np.savetxt / bulk: {best['np.savetxt'] / best['bulk']:.1f}x")
+        back = read_csv(paths["bulk"]).data
+        print("bulk file reads back bit for bit:", np.array_equal(back.view(np.uint64), result.data.view(np.uint64)))
+
+
+if __name__ == "__main__":
+    main()
