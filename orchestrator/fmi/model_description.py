@@ -42,8 +42,9 @@ def _read_model_info(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
     for v in md.modelVariables:
         if not v.name:
             raise ModelFileError("a ScalarVariable without a name in modelDescription.xml")
+        unit = v.unit or getattr(v.declaredType, "unit", None) or ""
         variables[v.name] = Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
-                                     v.description or "", v.start)
+                                     v.description or "", v.start, unit)
     inputs = frozenset(v.name for v in md.modelVariables if v.causality == "input")
     feedthrough = {}
     for unknown in md.outputs:

@@ -15,6 +15,7 @@ class Variable:
     variability: str
     description: str
     start: str | None  # as written in modelDescription.xml
+    unit: str = ""  # its own or its declared type's; "" when none
 
 
 @dataclass(frozen=True)
