@@ -1,50 +1,99 @@
-"""`orchestrator run SCENARIO --out DIR [--set k=v ...] [--no-plot]`: DIR/result.csv (+ result.png)."""
+"""`orchestrator run SCENARIO --out DIR [--set k=v ...] [--format csv,mat] [--no-plot]`:
+DIR/result.csv and/or DIR/result.mat, DIR/result.png, and DIR/result.json (what ran, how it ended)."""
 
 from __future__ import annotations
 
 import time
+from contextlib import suppress
+from datetime import UTC, datetime
 from pathlib import Path
 
-from ..errors import UserError
+from ..errors import OrchestratorError, UserError
 from .command import Command, add_set_argument, free_for_file, output_dir
 from .progress import RunProgress
 from .validate import load
 
+METADATA = "result.json"
+
 
 def add_arguments(parser) -> None:
     parser.add_argument("scenario", type=Path, help="scenario file (TOML), or an SSP archive or folder")
-    parser.add_argument("--out", type=Path, required=True, help="output folder: result.csv, result.png")
+    parser.add_argument("--out", type=Path, required=True, help="output folder: result.csv, result.png, result.json")
     add_set_argument(parser)
+    parser.add_argument("--format", default="csv", metavar="csv,mat",
+                        help="result files: csv (result.csv, the default), mat (result.mat, Dymola format), or both")
     parser.add_argument("--no-plot", action="store_true", help="do not write result.png")
 
 
 def main(args) -> int:
     from ..master import run
+    from ..results.run_files import FILE_NAMES, parse_formats
 
+    formats = parse_formats(args.format)
+    started, clock = datetime.now(UTC).isoformat(timespec="seconds"), time.perf_counter()
     scenario = load(args)
     out = output_dir(args.out)
-    for name in ("result.csv", "result.png"):
+    for name in (*(FILE_NAMES[f] for f in formats), "result.png", METADATA):
         free_for_file(out / name)
-    started = time.perf_counter()
+    metadata = _Metadata(scenario, out, started, clock)
     progress = RunProgress(str(args.scenario))
+    run_started = time.perf_counter()
     try:
         result = run(scenario, progress)
+    except (OrchestratorError, KeyboardInterrupt) as exc:
+        with suppress(UserError):  # the run's own error is the one to report
+            metadata.write(exc, None, [])
+        raise
     finally:
         progress.close()
-    seconds = time.perf_counter() - started
-    try:
-        csv = result.to_csv(out / "result.csv")
-    except OSError as exc:
-        raise UserError(f"{out / 'result.csv'}: cannot write: {exc.strerror or exc}") from None
-    if not args.no_plot and len(result) > 1:
-        from ..results.plot import plot_result  # matplotlib only when a plot is wanted
-
-        plot_result(result, out / "result.png", title=scenario.description or scenario.path.name)
+    metadata.simulation_s = time.perf_counter() - run_started
+    files = _write_files(result, scenario, out, formats, args.no_plot)
+    metadata.write(result.stopped, result, files)
+    wrote = ", ".join(str(f) for f in files[:len(formats)])  # the data files; the plot goes unmentioned
     if result.stopped is not None:
-        print(f"wrote {csv} ({len(result)} rows computed before the stop)")
+        print(f"wrote {wrote} ({len(result)} rows computed before the stop)")
         raise result.stopped
-    print(f"wrote {csv}: {len(result)} rows, {scenario.experiment.n_steps} steps in {seconds:.2f} s")
+    print(f"wrote {wrote}: {len(result)} rows, {scenario.experiment.n_steps} steps "
+          f"in {metadata.simulation_s:.2f} s")
     return 0
 
 
-COMMAND = Command("run", "run a scenario: DIR/result.csv and DIR/result.png", add_arguments, main)
+def _write_files(result, scenario, out: Path, formats, no_plot: bool) -> list[Path]:
+    from ..results.run_files import write_results
+
+    try:
+        files = write_results(result, scenario, out, formats)
+    except OSError as exc:
+        raise UserError(f"{exc.filename or out}: cannot write: {exc.strerror or exc}") from None
+    if not no_plot and len(result) > 1:
+        from ..results.plot import plot_result  # matplotlib only when a plot is wanted
+
+        files.append(plot_result(result, out / "result.png", title=scenario.description or scenario.path.name))
+    return files
+
+
+class _Metadata:
+    """Writes result.json; the clock started with the command."""
+
+    def __init__(self, scenario, out: Path, started: str, clock: float):
+        self.scenario, self.out, self.started, self.clock = scenario, out, started, clock
+        self.simulation_s = None
+
+    def write(self, stop, result, files: list[Path]) -> None:
+        from ..results.run_files import column_info
+        from ..results.run_metadata import outcome_of, run_metadata, write_run_metadata
+
+        document = run_metadata(
+            self.scenario, outcome=outcome_of(stop), started=self.started,
+            wall_time_s=time.perf_counter() - self.clock, simulation_s=self.simulation_s,
+            rows=0 if result is None else len(result), files=[f.name for f in files],
+            columns=column_info(self.scenario, result.columns if result is not None else
+                                ["time", *self.scenario.recorded_variables()]))
+        try:
+            write_run_metadata(self.out / METADATA, document)
+        except OSError as exc:
+            raise UserError(f"{self.out / METADATA}: cannot write: {exc.strerror or exc}") from None
+
+
+COMMAND = Command("run", "run a scenario: DIR/result.csv (or .mat), DIR/result.png, DIR/result.json", add_arguments,
+                  main)

@@ -1,4 +1,4 @@
-"""What a run produces: the Result table, and its files (CSV, plot)."""
+"""What a run produces: the Result table, and its files (result.csv, result.mat, result.json, plot)."""
 
 from .result import Result, read_csv
 

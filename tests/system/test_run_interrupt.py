@@ -1,5 +1,7 @@
-"""Ctrl-C during `orchestrator run` keeps and writes every row computed until then."""
+"""Ctrl-C during `orchestrator run` keeps and writes every row computed until then, and result.json
+says the run was interrupted."""
 
+import json
 import signal
 import subprocess
 import sys
@@ -26,3 +28,6 @@ def test_interrupted_run_writes_the_rows_so_far(built_fmus, tmp_path):
     assert 2 <= len(rows) < 400_002  # header + initial row (+ the steps done), not all of them
     last_time = float(rows[-1].split(",")[0])
     assert 0 <= last_time < 400
+    meta = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert meta["outcome"]["status"] == "interrupted" and meta["outcome"]["time"] == last_time
+    assert f"error: {meta['outcome']['message']}" in err and meta["rows"] == len(rows) - 1

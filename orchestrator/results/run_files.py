@@ -1,0 +1,84 @@
+"""The result files of one run in its output folder: result.csv and/or result.mat (`--format`), with
+the units and descriptions the FMUs' model descriptions give their variables."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from ..errors import UserError
+from ..model.fmu import Variable
+from ..model.scenario import Scenario
+from .mat_writer import VariableInfo, write_mat
+from .result import Result
+
+FILE_NAMES = {"csv": "result.csv", "mat": "result.mat"}
+DEFAULT_FORMATS = ("csv",)
+TIME_COLUMN = {"name": "time", "type": "Real", "unit": "s", "description": "simulation time"}
+
+
+def parse_formats(text: str, option: str = "--format") -> tuple[str, ...]:
+    """"csv", "mat" or both ("csv,mat", any order, spaces allowed), each once."""
+    found = [part.strip().lower() for part in text.split(",")]
+    unknown = [part for part in found if part not in FILE_NAMES]
+    if unknown:
+        raise UserError(f"{option} {text}: unknown format {unknown[0]!r} (expected csv, mat or csv,mat)")
+    return tuple(dict.fromkeys(found))
+
+
+def write_results(result: Result, scenario: Scenario, out: Path, formats: Sequence[str]) -> list[Path]:
+    """Write each format's file; OSError propagates (the caller names the file)."""
+    written = []
+    for fmt in formats:
+        path = out / FILE_NAMES[fmt]
+        if fmt == "csv":
+            result.to_csv(path)
+        else:
+            info = {name: VariableInfo(v.description, v.unit) for name in result.columns[1:]
+                    if (v := variable_of(scenario, name)) is not None}
+            write_mat(path, result.columns, result.data, info=info,
+                      parameters=constant_values(scenario, set(result.columns)))
+        written.append(path)
+    return written
+
+
+def variable_of(scenario: Scenario, column: str) -> Variable | None:
+    instance, _, name = column.partition(".")
+    component = scenario.components.get(instance)
+    return component.model.variables.get(name) if component is not None else None
+
+
+def column_info(scenario: Scenario, columns: Sequence[str]) -> list[dict]:
+    """name, FMI type, unit and description of each result column (for result.json)."""
+    found = [dict(TIME_COLUMN)]
+    for column in columns[1:]:
+        v = variable_of(scenario, column)
+        found.append({"name": column, "type": v.type if v else "Real", "unit": v.unit if v else "",
+                      "description": v.description if v else ""})
+    return found
+
+
+def constant_values(scenario: Scenario, recorded: set[str]) -> dict[str, tuple[float, VariableInfo]]:
+    """Every numeric parameter and constant of every instance that is not a recorded column: the
+    value the scenario set, else the model description's start value."""
+    found = {}
+    for instance, component in scenario.components.items():
+        for v in component.model.variables.values():
+            name = f"{instance}.{v.name}"
+            if (v.causality != "parameter" and v.variability != "constant") or v.type == "String" or name in recorded:
+                continue
+            value = component.parameters[v.name] if v.name in component.parameters else _start(v)
+            if value is not None:
+                found[name] = (float(value), VariableInfo(v.description, v.unit))
+    return found
+
+
+def _start(v: Variable) -> float | None:
+    if v.start is None:
+        return None
+    if v.type == "Boolean":
+        return 1.0 if v.start.strip() in ("true", "1") else 0.0
+    try:
+        return float(v.start)
+    except ValueError:
+        return None

@@ -1,0 +1,111 @@
+"""result.json: what a run was and how it ended, written beside its results by every `orchestrator run`.
+
+  format       1 (this layout)
+  scenario     the scenario file and its description
+  fmus         per instance: the FMU file and its SHA-256 (what exactly ran)
+  settings     the experiment (start, stop, step, algorithm, steps), what was recorded and how
+               often, the --set overrides, and each instance's parameters as the run set them
+  versions     orchestrator, fmpy, numpy, python
+  started      UTC time the command started (ISO 8601); wall_time_s its duration until now,
+               simulation_s the part spent in the run itself (instantiation to the last step)
+  outcome      status "completed", "stopped" (an FMU failed or gave a non-finite value: message,
+               time, instance), "interrupted" (Ctrl-C: message, time) or "failed" (nothing ran:
+               an FMU could not be instantiated or initialized)
+  rows, files  how many rows were recorded, and which result files hold them
+  columns      per column: name, FMI type, unit, description
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from ..errors import Interrupted, SimulationStopped
+from ..files import atomic_write, sha256_file
+from ..model.scenario import Scenario
+
+FORMAT = 1
+DISTRIBUTION = "antiresonance-swimmer-cosim"  # the orchestrator's distribution (pyproject.toml)
+
+
+def outcome_of(stop: BaseException | None) -> dict[str, Any]:
+    """How a run ended: None (completed), the SimulationStopped it returned, or what it raised."""
+    if stop is None:
+        return {"status": "completed"}
+    if isinstance(stop, SimulationStopped):
+        status = "interrupted" if getattr(stop, "status", None) == "interrupted" else "stopped"
+        found = {"status": status, "message": str(stop), "time": getattr(stop, "time", None)}
+        if status == "stopped":
+            found.update(instance=getattr(stop, "instance", None), reason=getattr(stop, "status", None))
+        return found
+    if isinstance(stop, Interrupted | KeyboardInterrupt):
+        return {"status": "interrupted", "message": str(stop) or "interrupted", "time": None}
+    return {"status": "failed", "message": str(stop)}
+
+
+def run_metadata(scenario: Scenario, *, outcome: dict[str, Any], started: str, wall_time_s: float,
+                 simulation_s: float | None, rows: int, files: list[str], columns: list[dict]) -> dict:
+    exp = scenario.experiment
+    return {
+        "format": FORMAT,
+        "scenario": {"path": str(scenario.path), "description": scenario.description},
+        "fmus": fmu_digests(scenario),
+        "settings": {
+            "experiment": {"start": exp.start, "stop": exp.stop, "step": exp.step, "algorithm": exp.algorithm,
+                           "steps": exp.n_steps},
+            "record": {"variables": None if scenario.record is None else list(scenario.record),
+                       "interval": scenario.record_interval},
+            "overrides": dict(scenario.overrides),
+            "parameters": {name: dict(c.parameters) for name, c in scenario.components.items()},
+        },
+        "versions": versions(),
+        "started": started,
+        "wall_time_s": round(wall_time_s, 6),
+        "simulation_s": None if simulation_s is None else round(simulation_s, 6),
+        "outcome": outcome,
+        "rows": rows,
+        "files": files,
+        "columns": columns,
+    }
+
+
+def fmu_digests(scenario: Scenario) -> dict[str, dict[str, str]]:
+    digests: dict[Path, str] = {}  # an FMU used by several instances is read once
+    found = {}
+    for name, component in scenario.components.items():
+        if component.fmu not in digests:
+            digests[component.fmu] = sha256_file(component.fmu)
+        found[name] = {"fmu": str(component.fmu), "sha256": digests[component.fmu]}
+    return found
+
+
+def versions() -> dict[str, str]:
+    import fmpy
+    import numpy
+
+    try:
+        orchestrator = metadata.version(DISTRIBUTION)
+    except metadata.PackageNotFoundError:  # run from a checkout that was never installed
+        orchestrator = "unknown"
+    return {"orchestrator": orchestrator, "fmpy": fmpy.__version__, "numpy": numpy.__version__,
+            "python": platform.python_version()}
+
+
+def write_run_metadata(path: str | Path, document: dict) -> Path:
+    """Atomically; non-finite numbers become null (JSON has none) and other objects their text."""
+    text = json.dumps(_finite(document), indent=2, default=str, allow_nan=False)
+    return atomic_write(path, text + "\n")
+
+
+def _finite(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {str(k): _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
