@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SimulationStopped
-from .csv_writer import write_csv
 
 
 @dataclass
@@ -35,6 +34,8 @@ class Result:
     def to_csv(self, path: str | Path) -> Path:
         """Write atomically (a reader never sees a half-written file), every value exactly (see
         `csv_writer`)."""
+        from .csv_writer import write_csv  # its tables are built on import: not before a run's first step
+
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         return write_csv(path, self.columns, self.data)

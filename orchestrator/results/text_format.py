@@ -31,7 +31,7 @@ EXACT = np.finfo(LD).nmant >= 63  # the error bound above needs a 64-bit signifi
 _K_MIN, _K_MAX = -310, 350  # the powers of ten the digit search can ask for (k = 16 - exponent)
 _E16, _E17 = np.uint64(10**16), np.uint64(10**17)
 _LUT4 = np.frombuffer(b"".join(b"%04d" % i for i in range(10000)), dtype=np.uint32)  # "0000".."9999"
-_TZ4 = np.array([4] + [len(str(i)) - len(str(i).rstrip("0")) for i in range(1, 10000)], dtype=np.int8)
+_TZ4 = np.array([4] + [len(str(i)) - len(str(i).rstrip("0")) for i in range(1, 10000)], dtype=np.intp)
 NUL, ZERO, DOT = 0, ord("0"), ord(".")
 
 # A Real takes four little-endian 64-bit words (32 bytes) of its line. Words 0-2 hold the sign, a
@@ -44,7 +44,7 @@ _LUT4_WORD = np.frombuffer(b"".join(b"%04d\0\0\0\0" % i for i in range(10000)), 
 _TOP_WORDS = np.array([int.from_bytes(bytes(6) + b"%02d" % i, "little") for i in range(100)], dtype=U64)
 _LOW_BYTES = np.array([(1 << 8 * b) - 1 for b in range(8)] + [2**64 - 1], dtype=U64)  # mask of b bytes
 _POINT_AT = np.array([0] + [ord(".") << 8 * b for b in range(8)] + [0], dtype=U64)  # by byte + 1
-_TZ3 = np.concatenate([[3], _TZ4[1:1000]]).astype(np.int8)
+_TZ3 = np.concatenate([[3], _TZ4[1:1000]]).astype(np.intp)
 _EXPONENT_MIN = -400
 _SPECIAL = {"nan": b"nan", "inf": b"inf", "-inf": b"-inf", "zero": b"0.0", "-zero": b"-0.0"}
 
@@ -132,7 +132,7 @@ def real_text(x: np.ndarray, out: np.ndarray, separator=0) -> None:
 
 def _digit_words(digits: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
     """17-digit values -> (D0 D1 at bytes 6-7 of word 0, D2..D9 as word 1, D10..D16 as word 2), and
-    how many digits come before the trailing zeros (int8, 1..17)."""
+    how many digits come before the trailing zeros (intp, 1..17)."""
     top = digits // np.uint64(10**15)  # D0 D1
     rest = digits - top * np.uint64(10**15)
     a = rest // np.uint64(10**7)
@@ -144,10 +144,10 @@ def _digit_words(digits: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
     words = [np.take(_TOP_WORDS, top),
              np.take(_LUT4_WORD, a1) | (np.take(_LUT4_WORD, a2) << np.uint64(32)),
              (np.take(_LUT4_WORD, b1) >> np.uint64(8)) | (np.take(_LUT4_WORD, b2) << np.uint64(24))]
-    zeros = (top % 10 == 0).astype(np.int8)  # trailing zeros from D1 on, a zero group adding to those after
+    zeros = (top % 10 == 0).astype(np.intp)  # trailing zeros from D1 on, a zero group adding to those after
     for group, table in ((a1, _TZ4), (a2, _TZ4), (b1, _TZ3), (b2, _TZ4)):
         zeros = np.take(table, group) + (group == 0) * zeros
-    return words, np.int8(17) - zeros
+    return words, 17 - zeros
 
 
 _P10 = np.array([10.0**m for m in range(23)])  # exact doubles
@@ -173,12 +173,12 @@ def _real_words(x: np.ndarray, out: np.ndarray) -> None:
     magnitude = np.abs(x) if every else np.where(regular, np.abs(x), 1.0)
     digits, exponent = decimal_digits(magnitude)
     digits = _fifteen_if_exact(magnitude, digits, exponent)
-    exponent = exponent.astype(np.int16)
+    exponent = exponent.astype(np.intp)  # np.take converts any narrower index, slowly
     scientific = (exponent < -4) | (exponent >= 16)
     after = ~scientific & (exponent >= 0)  # positional with a digit before the point
     words, significant = _digit_words(digits)
-    keep = np.maximum(significant, after * (exponent + 2).astype(np.int8))  # digits written, D0 included
-    point = 24 - after * (17 - exponent).astype(np.int8) - (scientific & (significant > 1)) * np.int8(17)
+    keep = np.maximum(significant, after * (exponent + 2))  # digits written, D0 included
+    point = 24 - after * (17 - exponent) - (scientific & (significant > 1)) * 17
     words[0] |= (np.signbit(x) * np.uint64(ord("-"))
                  | np.take(_PREFIX_WORDS, np.minimum(~scientific * np.maximum(-exponent, 0), 4)))
     carry = np.uint64(0)
