@@ -6,7 +6,8 @@ a busy machine slows all alike):
   row-by-row   the csv module, one writerow per row (Python's repr of every float)
   np.savetxt   fmt="%.17g", what Result.to_csv did before (one Python % per row)
   bulk         orchestrator.results.csv_writer.write_csv (Result.to_csv now)
-and checks that the bulk file reads back bit for bit. Run: .venv/bin/python benchmarks/csv_writing.py
+and checks that the bulk file reads back bit for bit; for scale, result.mat (`--format mat`, float64
+binary) of the same table. Run: .venv/bin/python benchmarks/csv_writing.py
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from orchestrator.results import Result, read_csv  # noqa: E402
 from orchestrator.results.csv_writer import write_csv  # noqa: E402
+from orchestrator.results.mat_writer import write_mat  # noqa: E402
 
 ROWS, SIGNALS, REPEATS = 200_001, 5, 3
 
@@ -50,6 +52,12 @@ def savetxt(result: Result, path: Path) -> None:
         np.savetxt(out, result.data, delimiter=",", fmt="%.17g")
 
 
+def _timed(call) -> float:
+    started = time.perf_counter()
+    call()
+    return time.perf_counter() - started
+
+
 def main() -> None:
     result = table()
     with tempfile.TemporaryDirectory() as folder:
@@ -68,6 +76,9 @@ def main() -> None:
             print(f"  {name:<11} {seconds * 1e3:8.1f} ms  {size:5.1f} MB  {size / seconds:6.1f} MB/s")
         print(f"ratio row-by-row / bulk: {best['row-by-row'] / best['bulk']:.1f}x")
         print(f"ratio np.savetxt / bulk: {best['np.savetxt'] / best['bulk']:.1f}x")
+        mat = Path(folder) / "result.mat"
+        seconds = min(_timed(lambda: write_mat(mat, result.columns, result.data)) for _ in range(REPEATS))
+        print(f"  result.mat  {seconds * 1e3:8.1f} ms  {mat.stat().st_size / 1e6:5.1f} MB")
         back = read_csv(paths["bulk"]).data
         print("bulk file reads back bit for bit:", np.array_equal(back.view(np.uint64), result.data.view(np.uint64)))
 

@@ -11,6 +11,7 @@ import fmpy
 import numpy as np
 import pytest
 
+from orchestrator.errors import FmiError
 from orchestrator.results import read_csv
 from tests.fixtures.test_fmus import build_test_fmus
 from tests.system.test_cli_run import orchestrator, probe_scenario
@@ -94,3 +95,18 @@ def test_result_json_of_a_run_an_fmu_stopped(capsys, tmp_path):
     assert meta["outcome"]["status"] == "stopped" and meta["outcome"]["instance"] == "probe"
     assert f"error: {meta['outcome']['message']}\n" in err and meta["outcome"]["time"] == pytest.approx(1.0)
     assert meta["rows"] == 1001 == len(read_csv(tmp_path / "out" / "result.csv"))
+
+
+def test_result_json_of_a_run_that_could_not_start(capsys, tmp_path, monkeypatch):
+    from orchestrator import master  # run's main imports master.run when it runs
+
+    def cannot_instantiate(scenario, progress=None):
+        raise FmiError("fmi2Instantiate", "fmi2Error", "probe", None)
+
+    monkeypatch.setattr(master, "run", cannot_instantiate)
+    code, _, err = orchestrator(capsys, "run", probe(tmp_path, "count = 2"), "--out", tmp_path / "out")
+    assert code == 1 and err.endswith("\nerror: probe: fmi2Instantiate returned fmi2Error\n")
+    meta = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert meta["outcome"] == {"status": "failed", "message": "probe: fmi2Instantiate returned fmi2Error"}
+    assert meta["rows"] == 0 and meta["files"] == [] and meta["simulation_s"] is None
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["result.json"]
