@@ -9,7 +9,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from ..errors import OrchestratorError, UserError
-from .command import Command, add_set_argument, free_for_file, output_dir
+from .command import Command, add_set_argument, free_for_file, output_dir, print_warnings
 from .progress import RunProgress
 from .validate import load
 
@@ -61,10 +61,8 @@ def main(args) -> int:
 def _write_files(result, scenario, out: Path, formats, no_plot: bool) -> list[Path]:
     from ..results.run_files import write_results
 
-    try:
-        files = write_results(result, scenario, out, formats)
-    except OSError as exc:
-        raise UserError(f"{exc.filename or out}: cannot write: {exc.strerror or exc}") from None
+    files, warnings = write_results(result, scenario, out, formats)
+    print_warnings(warnings)
     if not no_plot and len(result) > 1:
         from ..results.plot import plot_result  # matplotlib only when a plot is wanted
 

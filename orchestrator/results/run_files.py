@@ -26,20 +26,29 @@ def parse_formats(text: str, option: str = "--format") -> tuple[str, ...]:
     return tuple(dict.fromkeys(found))
 
 
-def write_results(result: Result, scenario: Scenario, out: Path, formats: Sequence[str]) -> list[Path]:
-    """Write each format's file; OSError propagates (the caller names the file)."""
-    written = []
+def write_results(result: Result, scenario: Scenario, out: Path, formats: Sequence[str]) -> tuple[list[Path], list[str]]:
+    """Write each format's file: (the files, warnings). A file that cannot be written is a UserError."""
+    written, warnings = [], []
     for fmt in formats:
         path = out / FILE_NAMES[fmt]
-        if fmt == "csv":
-            result.to_csv(path)
-        else:
-            info = {name: VariableInfo(v.description, v.unit) for name in result.columns[1:]
-                    if (v := variable_of(scenario, name)) is not None}
-            write_mat(path, result.columns, result.data, info=info,
-                      parameters=constant_values(scenario, set(result.columns)))
+        try:
+            skipped = _write(fmt, path, result, scenario)
+        except OSError as exc:
+            raise UserError(f"{path}: cannot write: {exc.strerror or exc}") from None
+        if skipped:
+            warnings.append(f"{path.name}: String columns left out (the Dymola format has none): {', '.join(skipped)}")
         written.append(path)
-    return written
+    return written, warnings
+
+
+def _write(fmt: str, path: Path, result: Result, scenario: Scenario) -> list[str]:
+    if fmt == "csv":
+        result.to_csv(path)
+        return []
+    info = {name: VariableInfo(v.description, v.unit) for name in result.columns[1:]
+            if (v := variable_of(scenario, name)) is not None}
+    return write_mat(path, result.columns, result.data, info=info,
+                     parameters=constant_values(scenario, set(result.columns)))
 
 
 def variable_of(scenario: Scenario, column: str) -> Variable | None:

@@ -110,3 +110,15 @@ def test_result_json_of_a_run_that_could_not_start(capsys, tmp_path, monkeypatch
     assert meta["outcome"] == {"status": "failed", "message": "probe: fmi2Instantiate returned fmi2Error"}
     assert meta["rows"] == 0 and meta["files"] == [] and meta["simulation_s"] is None
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["result.json"]
+
+
+def test_a_result_file_that_cannot_be_written_is_one_error_line(capsys, tmp_path, monkeypatch):
+    from orchestrator.results import Result
+
+    def disk_full(self, path):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Result, "to_csv", disk_full)
+    code, _, err = orchestrator(capsys, "run", probe(tmp_path, "count = 2"), "--out", tmp_path / "out", "--no-plot")
+    assert code == 2 and err.endswith(f"\nerror: {tmp_path / 'out' / 'result.csv'}: cannot write: No space left on "
+                                      "device\n")
