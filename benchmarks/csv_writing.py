@@ -2,7 +2,7 @@
 
 For a 200 s run's table at 1 ms (200 001 rows x 6 columns: time and five signals of mixed
 magnitudes), written to a temporary folder, best of REPEATS with the writers alternating (so that
-a busy machine slows all alike):
+a busy machine slows all alike), as wall time and as this process's CPU time:
   row-by-row   the csv module, one writerow per row (Python's repr of every float)
   np.savetxt   fmt="%.17g", what Result.to_csv did before (one Python % per row)
   bulk         orchestrator.results.csv_writer.write_csv (Result.to_csv now)
@@ -65,17 +65,21 @@ def main() -> None:
         writers = {"row-by-row": lambda p: row_by_row(result, p), "np.savetxt": lambda p: savetxt(result, p),
                    "bulk": lambda p: write_csv(p, result.columns, result.data)}
         best = dict.fromkeys(writers, float("inf"))
+        cpu = dict.fromkeys(writers, float("inf"))
         for _ in range(REPEATS):
             for name, write in writers.items():
-                started = time.perf_counter()
+                started, cpu_started = time.perf_counter(), time.process_time()
                 write(paths[name])
                 best[name] = min(best[name], time.perf_counter() - started)
-        print(f"{ROWS} rows x {1 + SIGNALS} columns, best of {REPEATS}:")
+                cpu[name] = min(cpu[name], time.process_time() - cpu_started)
+        print(f"{ROWS} rows x {1 + SIGNALS} columns, best of {REPEATS} (wall time, and this process's CPU time, "
+              "which a shared machine inflates less):")
         for name, seconds in best.items():
             size = paths[name].stat().st_size / 1e6
-            print(f"  {name:<11} {seconds * 1e3:8.1f} ms  {size:5.1f} MB  {size / seconds:6.1f} MB/s")
-        print(f"ratio row-by-row / bulk: {best['row-by-row'] / best['bulk']:.1f}x")
-        print(f"ratio np.savetxt / bulk: {best['np.savetxt'] / best['bulk']:.1f}x")
+            print(f"  {name:<11} {seconds * 1e3:8.1f} ms wall {cpu[name] * 1e3:8.1f} ms CPU  {size:5.1f} MB  "
+                  f"{size / seconds:6.1f} MB/s")
+        for old in ("row-by-row", "np.savetxt"):
+            print(f"ratio {old} / bulk: {best[old] / best['bulk']:.1f}x wall, {cpu[old] / cpu['bulk']:.1f}x CPU")
         mat = Path(folder) / "result.mat"
         seconds = min(_timed(lambda: write_mat(mat, result.columns, result.data)) for _ in range(REPEATS))
         print(f"  result.mat  {seconds * 1e3:8.1f} ms  {mat.stat().st_size / 1e6:5.1f} MB")
