@@ -8,7 +8,8 @@ from contextlib import suppress
 from datetime import UTC, datetime
 from pathlib import Path
 
-from ..errors import OrchestratorError, UserError
+from ..errors import Interrupted, OrchestratorError, UserError
+from ..signals import stop_signals_as_flag
 from .command import Command, add_set_argument, free_for_file, output_dir, print_warnings
 from .progress import RunProgress
 from .validate import load
@@ -36,34 +37,44 @@ def main(args) -> int:
     for name in (*(FILE_NAMES[f] for f in formats), "result.png", METADATA):
         free_for_file(out / name)
     metadata = _Metadata(scenario, out, started, clock)
-    progress = RunProgress(str(args.scenario))
-    run_started = time.perf_counter()
-    try:
-        result = run(scenario, progress)
-    except (OrchestratorError, KeyboardInterrupt) as exc:
-        with suppress(UserError):  # the run's own error is the one to report
-            metadata.write(exc, None, [])
-        raise
-    finally:
-        progress.close()
-    metadata.simulation_s = time.perf_counter() - run_started
-    files = _write_files(result, scenario, out, formats, args.no_plot)
-    metadata.write(result.stopped, result, files)
-    wrote = ", ".join(str(f) for f in files[:len(formats)])  # the data files; the plot goes unmentioned
+    # From here on a stop signal only raises a flag (the run checks its own between FMU calls), so
+    # the rows computed are always written and no stale file looks like this run's.
+    with stop_signals_as_flag() as interrupted:
+        progress = RunProgress(str(args.scenario))
+        run_started = time.perf_counter()
+        try:
+            result = run(scenario, progress)
+        except (OrchestratorError, KeyboardInterrupt) as exc:
+            with suppress(UserError):  # the run's own error is the one to report
+                metadata.write(exc, None, [])
+            raise
+        finally:
+            progress.close()
+        metadata.simulation_s = time.perf_counter() - run_started
+        files = _write_files(result, scenario, out, formats, args.no_plot or bool(interrupted))
+        wrote = ", ".join(str(f) for f in files[:len(formats)])  # the data files; the plot goes unmentioned
+        late = Interrupted(f"interrupted while writing the results; all {len(result)} rows are in {wrote}")
+        metadata.write(result.stopped or (late if interrupted else None), result, files)
     if result.stopped is not None:
         print(f"wrote {wrote} ({len(result)} rows computed before the stop)")
         raise result.stopped
-    print(f"wrote {wrote}: {len(result)} rows, {scenario.experiment.n_steps} steps "
-          f"in {metadata.simulation_s:.2f} s")
+    if interrupted:
+        raise late
+    print(f"wrote {wrote}: {len(result)} rows, {scenario.experiment.n_steps} steps in {metadata.simulation_s:.2f} s")
     return 0
 
 
 def _write_files(result, scenario, out: Path, formats, no_plot: bool) -> list[Path]:
-    from ..results.run_files import write_results
+    from ..results.run_files import FILE_NAMES, write_results
 
     files, warnings = write_results(result, scenario, out, formats)
     print_warnings(warnings)
-    if not no_plot and len(result) > 1:
+    for name in {*FILE_NAMES.values()} - {f.name for f in files}:  # a file of another run would look current
+        if (out / name).is_file():
+            (out / name).unlink()
+    if no_plot or len(result) < 2:
+        (out / "result.png").unlink(missing_ok=True)
+    else:
         from ..results.plot import plot_result  # matplotlib only when a plot is wanted
 
         files.append(plot_result(result, out / "result.png", title=scenario.description or scenario.path.name))
