@@ -62,6 +62,9 @@ def test_format_mat_alone_and_bad_formats(built_fmus, capsys, tmp_path):
     code, _, err = orchestrator(capsys, "run", scenario, "--out", tmp_path / "mat", "--format", "mat", "--no-plot")
     assert code == 0, err
     assert sorted(p.name for p in (tmp_path / "mat").iterdir()) == ["result.json", "result.mat"]
+    code, _, err = orchestrator(capsys, "run", scenario, "--out", tmp_path / "mat", "--no-plot")
+    assert code == 0, err  # a result.mat of the earlier run must not look like this one's
+    assert sorted(p.name for p in (tmp_path / "mat").iterdir()) == ["result.csv", "result.json"]
     code, _, err = orchestrator(capsys, "run", scenario, "--out", tmp_path / "bad", "--format", "csv,xls")
     assert code == 2 and err == "error: --format csv,xls: unknown format 'xls' (expected csv, mat or csv,mat)\n"
     assert not (tmp_path / "bad").exists()
