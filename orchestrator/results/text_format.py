@@ -30,9 +30,11 @@ LD = np.longdouble
 EXACT = np.finfo(LD).nmant >= 63  # the error bound above needs a 64-bit significand
 _K_MIN, _K_MAX = -310, 350  # the powers of ten the digit search can ask for (k = 16 - exponent)
 _E16, _E17 = np.uint64(10**16), np.uint64(10**17)
-_LUT4 = np.frombuffer(b"".join(b"%04d" % i for i in range(10000)), dtype=np.uint32)  # "0000".."9999"
-_TZ4 = np.array([4] + [len(str(i)) - len(str(i).rstrip("0")) for i in range(1, 10000)], dtype=np.intp)
 NUL, ZERO, DOT = 0, ord("0"), ord(".")
+_N4 = np.arange(10000)
+_CHARS4 = (np.stack([_N4 // 1000, _N4 // 100 % 10, _N4 // 10 % 10, _N4 % 10], axis=1) + ZERO).astype(np.uint8)
+_LUT4 = _CHARS4.view(np.uint32).ravel()  # "0000".."9999" (built with numpy: a run pays for it once)
+_TZ4 = sum((_N4 % 10**k == 0).astype(np.intp) for k in (1, 2, 3, 4))  # trailing zeros of 4 digits, 0 -> 4
 
 # A Real takes four little-endian 64-bit words (32 bytes) of its line. Words 0-2 hold the sign, a
 # "0.000" prefix (for 1e-4 <= |x| < 1), the 17 digits D0..D16 at bytes 6..22, and then get the decimal
@@ -40,7 +42,7 @@ NUL, ZERO, DOT = 0, ord("0"), ord(".")
 # in its last byte, the separator the writer asks for. Slots a value does not use stay NUL.
 REAL_WORDS = 4
 U64 = np.dtype("<u8")
-_LUT4_WORD = np.frombuffer(b"".join(b"%04d\0\0\0\0" % i for i in range(10000)), dtype=U64)
+_LUT4_WORD = np.concatenate([_CHARS4, np.zeros_like(_CHARS4)], axis=1).view(U64).ravel()  # "0000\0\0\0\0"..
 _TOP_WORDS = np.array([int.from_bytes(bytes(6) + b"%02d" % i, "little") for i in range(100)], dtype=U64)
 _LOW_BYTES = np.array([(1 << 8 * b) - 1 for b in range(8)] + [2**64 - 1], dtype=U64)  # mask of b bytes
 _POINT_AT = np.array([0] + [ord(".") << 8 * b for b in range(8)] + [0], dtype=U64)  # by byte + 1
