@@ -18,14 +18,28 @@ from contextlib import contextmanager
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
+_seen: list[int] = []  # stop signals received since stop_signals_raise(), handled or not
+
+
 def _raise_interrupt(signum, frame):
+    _seen.append(signum)
     raise KeyboardInterrupt
 
 
 def stop_signals_raise() -> None:
-    """SIGTERM behaves like Ctrl-C (KeyboardInterrupt) in the main thread from now on."""
+    """From now on SIGINT and SIGTERM raise KeyboardInterrupt in the main thread, and are
+    remembered: a KeyboardInterrupt raised inside a __del__ or a callback is swallowed by Python
+    ("Exception ignored in ..."), and check_stop() raises it again at the next safe point."""
+    _seen.clear()
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _raise_interrupt)
+        for signum in STOP_SIGNALS:
+            signal.signal(signum, _raise_interrupt)
+
+
+def check_stop() -> None:
+    """Raise KeyboardInterrupt if a stop signal arrived that may have been swallowed."""
+    if _seen:
+        raise KeyboardInterrupt
 
 
 @contextmanager
@@ -33,7 +47,7 @@ def stop_signals_as_flag():
     """Within the block, SIGINT/SIGTERM append to the yielded list instead of raising
     KeyboardInterrupt (which pythonfmu would turn into fmi2Fatal inside an FMU call); a second one
     aborts the process. Outside the main thread (no signals arrive there): a no-op."""
-    flag: list[int] = []
+    flag: list[int] = list(_seen)  # one that arrived before (and may have been swallowed) counts
     if threading.current_thread() is not threading.main_thread():
         yield flag
         return

@@ -7,13 +7,18 @@ traceback for any of them.
 
 from __future__ import annotations
 
-import argparse
-import importlib
 import sys
+from typing import TYPE_CHECKING
 
 from ..errors import OrchestratorError, UserError, one_line
-from ..signals import stop_signals_raise
-from .command import Command
+
+if TYPE_CHECKING:
+    import argparse
+
+    from .command import Command
+
+# This module imports next to nothing: what it needs is imported inside main(), where a Ctrl-C
+# is handled, so the window in which Ctrl-C can only give Python's own traceback stays small.
 
 # The commands, in the order `--help` lists them: each is the module of this package of that name
 # (hyphens become underscores), holding its `COMMAND`. Imported inside main(), so that Ctrl-C while
@@ -22,10 +27,14 @@ COMMANDS = ("build", "validate", "run", "sweep", "export", "reproduce")
 
 
 def commands() -> list[Command]:
+    import importlib
+
     return [importlib.import_module(f".{name.replace('-', '_')}", __name__).COMMAND for name in COMMANDS]
 
 
 def parser() -> argparse.ArgumentParser:
+    import argparse
+
     top = argparse.ArgumentParser(prog="orchestrator", description="FMI 2.0 co-simulation: run, sweep, export.")
     sub = top.add_subparsers(dest="command", required=True)
     for command in commands():
@@ -37,9 +46,13 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     try:
+        from ..signals import check_stop, stop_signals_raise
+
         stop_signals_raise()
         args = parser().parse_args(argv)
-        return int(args.main(args) or 0)
+        code = int(args.main(args) or 0)
+        check_stop()  # a Ctrl-C that Python swallowed on the way still ends the command as one
+        return code
     except UserError as exc:
         for line in exc.problems:
             print(f"error: {one_line(line)}", file=sys.stderr)
@@ -64,6 +77,10 @@ def entry() -> None:
     a string (dataclasses and namedtuple do that while modules are imported), however it was
     handled afterwards."""
     code = main()
+    import signal
+
+    for signum in (signal.SIGINT, signal.SIGTERM):  # the work is done: a signal now cannot undo it
+        signal.signal(signum, signal.SIG_IGN)
     if _interrupted:
         import atexit
         import os

@@ -17,6 +17,7 @@ from typing import Any
 
 from ..errors import OrchestratorError
 from ..files import atomic_write
+from ..signals import check_stop
 from .cache import CACHE_FOLDER, SweepCache, file_digest, variant_key
 from .executors import LocalPoolExecutor, SerialExecutor, WorkerLost
 from .spec import Sweep, Variant
@@ -60,6 +61,7 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, workers: int | None = None, das
               progress: bool = True, retries: int = 2) -> SweepSummary:
     """Run every variant not already in OUT/.sweep-cache, write OUT/summary.csv, return the summary.
     A variant's own failure is recorded in its row; the sweep goes on."""
+    check_stop()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)  # the CLI has checked it already; API callers need not
     cache = SweepCache(out_dir / CACHE_FOLDER)
@@ -84,6 +86,7 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, workers: int | None = None, das
         with _executor(workers, dask, sweep, digests, retries) as executor, \
                 _progress(sweep.path.stem, len(jobs), progress) as bar:
             for key, outcome in executor.map_unordered(run_variant, jobs):
+                check_stop()
                 record = failed(outcome.message) if isinstance(outcome, WorkerLost) else outcome
                 cache.put(key, record)
                 records[key] = record

@@ -18,6 +18,7 @@ from collections import Counter
 from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +32,7 @@ def _worker_start(parent: int, scratch: str) -> None:
     files (unzipped FMUs) in the parent's scratch folder, which the parent removes however the
     worker ends."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # blocked since birth: see _spawning
     tempfile.tempdir = scratch
     if sys.platform.startswith("linux"):
         libc = ctypes.CDLL(None, use_errno=True)
@@ -83,7 +85,8 @@ class LocalPoolExecutor:
                                    initializer=_worker_start, initargs=(os.getpid(), scratch))
         interrupted = False
         try:
-            futures = {pool.submit(_run_marked, fn, markers, key, job): key for key, job in pending.items()}
+            with _spawning():
+                futures = {pool.submit(_run_marked, fn, markers, key, job): key for key, job in pending.items()}
             for future in as_completed(futures):
                 if isinstance(future.exception(), BrokenProcessPool):
                     break
@@ -104,6 +107,18 @@ class LocalPoolExecutor:
             if interrupted:
                 _stop_workers(pool)
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+@contextmanager
+def _spawning():
+    """While the pool starts its workers, Ctrl-C is held back (blocked, not lost): the workers
+    inherit the blocked signal, so a Ctrl-C while a new interpreter starts up cannot kill it with
+    a traceback before _worker_start has told it to ignore Ctrl-C. The parent gets it right after."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
