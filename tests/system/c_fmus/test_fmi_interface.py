@@ -6,25 +6,15 @@ serialize bit-identically or are refused as the capability flags say."""
 from __future__ import annotations
 
 import math
-import shutil
-import sys
-from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
 
-from tests.fixtures.c_fmus.build import build_all, fmu_names
+from tests.fixtures.c_fmus.build import fmu_names
 from tests.fixtures.c_fmus.host import Slave, status_of
 
-BUILD = Path(__file__).resolve().parents[1] / "build" / "c_fmus"
 OK, ERROR = 0, 3
 
-
-@pytest.fixture(scope="module")
-def fmus() -> dict[str, Path]:
-    if shutil.which("gcc") is None or not sys.platform.startswith("linux"):
-        pytest.skip("the C conformance FMUs need gcc and are built for linux64 only")
-    return build_all(BUILD)
 
 
 # ---- the state machine ----------------------------------------------------------------------------
@@ -52,9 +42,9 @@ ILLEGAL = {  # stage, the call, what the FMU logs
 
 
 @pytest.mark.parametrize("case", ILLEGAL)
-def test_illegal_call_is_an_error_that_only_reset_clears(fmus, case):
+def test_illegal_call_is_an_error_that_only_reset_clears(c_fmus, case):
     stage, call, message = ILLEGAL[case]
-    with Slave(fmus["Feedthrough"]) as s:
+    with Slave(c_fmus["Feedthrough"]) as s:
         if stage != "instantiated":
             s.initialize(stop=1.0, k=0.5, c=1.0)
         if stage == "terminated":
@@ -74,15 +64,15 @@ def test_illegal_call_is_an_error_that_only_reset_clears(fmus, case):
     ("enum_in", 4, "4 is not an item of enum_in's enumeration (1..3)"),
     ("string_out", "x", "string_out (causality output) cannot be set"),
 ])
-def test_types_pass_through_refuses_values_out_of_range(fmus, name, value, message):
-    with Slave(fmus["TypesPassThrough"]) as s:
+def test_types_pass_through_refuses_values_out_of_range(c_fmus, name, value, message):
+    with Slave(c_fmus["TypesPassThrough"]) as s:
         s.fmu.setupExperiment()
         assert status_of(s.set, **{name: value}) == ERROR
         assert message in s.messages[-1]
 
 
-def test_fixed_parameter_cannot_change_while_stepping(fmus):
-    with Slave(fmus["TypesPassThrough"]) as s:
+def test_fixed_parameter_cannot_change_while_stepping(c_fmus):
+    with Slave(c_fmus["TypesPassThrough"]) as s:
         s.initialize()
         assert status_of(s.set, int_param=4) == ERROR
         assert "int_param (causality parameter, not tunable) cannot be set in state StepComplete" in s.messages[-1]
@@ -95,15 +85,15 @@ START = {"LinearSystem": {"x_start": 1.0, "u": 0.5}, "Feedthrough": {"u": 1.0, "
 
 
 @pytest.mark.parametrize("name", STATEFUL)
-def test_fmu_state_restores_and_serializes_bit_identically(fmus, name):
-    md = read_model_description(str(fmus[name]))
+def test_fmu_state_restores_and_serializes_bit_identically(c_fmus, name):
+    md = read_model_description(str(c_fmus[name]))
     h = float(md.defaultExperiment.stepSize)
     outputs = [v.name for v in md.modelVariables if v.causality == "output"]
 
     def run(s: Slave, k0: int) -> list:  # three steps from k0 h: statuses and every output
         return [(s.step(k * h, h), *(s.get(o) for o in outputs)) for k in range(k0, k0 + 3)]
 
-    with Slave(fmus[name]) as s:
+    with Slave(c_fmus[name]) as s:
         s.initialize(**START.get(name, {}))
         k0 = round(0.44 / h)  # BouncingBall's first bounce and Counter's stop_at lie ahead
         assert all(s.step(k * h, h) == OK for k in range(k0))
@@ -113,17 +103,17 @@ def test_fmu_state_restores_and_serializes_bit_identically(fmus, name):
         assert run(s, k0) == first
         if md.coSimulation.canSerializeFMUstate:
             blob = s.fmu.serializeFMUstate(state)
-            with Slave(fmus[name]) as fresh:  # into another instance, not even initialized
+            with Slave(c_fmus[name]) as fresh:  # into another instance, not even initialized
                 fresh.fmu.setFMUstate(fresh.fmu.deSerializeFMUstate(blob))
                 assert run(fresh, k0) == first
                 assert status_of(fresh.fmu.deSerializeFMUstate, blob[:-1]) == ERROR
         s.fmu.freeFMUstate(state)
 
 
-def test_linear_system_without_state_refuses_fmu_states(fmus):
-    md = read_model_description(str(fmus["LinearSystemNoState"]))
+def test_linear_system_without_state_refuses_fmu_states(c_fmus):
+    md = read_model_description(str(c_fmus["LinearSystemNoState"]))
     assert not md.coSimulation.canGetAndSetFMUstate and not md.coSimulation.canSerializeFMUstate
-    with Slave(fmus["LinearSystemNoState"]) as s:
+    with Slave(c_fmus["LinearSystemNoState"]) as s:
         s.initialize(u=1.0)  # a = -1, b = 1, x_start = 0: y = 1 - e^-t
         assert s.step(0.0, 0.5) == OK and s.get("y") == pytest.approx(1 - math.exp(-0.5), rel=1e-14)
         assert status_of(s.fmu.getFMUstate) == ERROR

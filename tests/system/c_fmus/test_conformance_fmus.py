@@ -21,10 +21,9 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
 from fmpy.validation import validate_fmu
 
-from tests.fixtures.c_fmus.build import HERE, BuildError, build_all, build_c_fmu, fmu_names, read_description
+from tests.fixtures.c_fmus.build import HERE, BuildError, build_c_fmu, fmu_names, read_description
 from tests.fixtures.c_fmus.host import Slave, status_of
 
-BUILD = Path(__file__).resolve().parents[1] / "build" / "c_fmus"
 OK, DISCARD, ERROR = 0, 2, 3
 FMI2_CS_FUNCTIONS = """GetTypesPlatform GetVersion SetDebugLogging Instantiate FreeInstance SetupExperiment
 EnterInitializationMode ExitInitializationMode Terminate Reset GetReal GetInteger GetBoolean GetString SetReal
@@ -33,44 +32,38 @@ DeSerializeFMUstate GetDirectionalDerivative SetRealInputDerivatives GetRealOutp
 GetStatus GetRealStatus GetIntegerStatus GetBooleanStatus GetStringStatus""".split()
 
 
-@pytest.fixture(scope="module")
-def fmus() -> dict[str, Path]:
-    if shutil.which("gcc") is None or not sys.platform.startswith("linux"):
-        pytest.skip("the C conformance FMUs need gcc and are built for linux64 only")
-    return build_all(BUILD)
-
 
 def times(n: int, h: float) -> np.ndarray:
     return np.arange(n + 1) * h
 
 
 # ---- every FMU ------------------------------------------------------------------------------------
-def test_there_are_the_eight_fmus(fmus):
-    assert set(fmus) == {"TypesPassThrough", "Counter", "BouncingBall", "ResourceReader", "Feedthrough",
+def test_there_are_the_eight_fmus(c_fmus):
+    assert set(c_fmus) == {"TypesPassThrough", "Counter", "BouncingBall", "ResourceReader", "Feedthrough",
                          "LinearSystem", "LinearSystemNoState", "Units"}
 
 
 @pytest.mark.parametrize("name", fmu_names())
-def test_fmu_is_valid_and_has_a_default_experiment(fmus, name):
-    assert validate_fmu(str(fmus[name])) == []
-    experiment = read_model_description(str(fmus[name])).defaultExperiment
+def test_fmu_is_valid_and_has_a_default_experiment(c_fmus, name):
+    assert validate_fmu(str(c_fmus[name])) == []
+    experiment = read_model_description(str(c_fmus[name])).defaultExperiment
     assert None not in (experiment.startTime, experiment.stopTime, experiment.stepSize)
 
 
-def test_fmutool_finds_no_problem(fmus):
+def test_fmutool_finds_no_problem(c_fmus):
     fmutool = Path(sys.executable).with_name("fmutool")
     if not fmutool.exists():
         pytest.skip("fmutool (fmu-manipulation-toolbox) is not installed")
     runs = {name: subprocess.Popen([str(fmutool), "-input", str(path), "-check"], stdout=subprocess.PIPE,
-                                   stderr=subprocess.STDOUT, text=True) for name, path in fmus.items()}
+                                   stderr=subprocess.STDOUT, text=True) for name, path in c_fmus.items()}
     for name, run in runs.items():
         out, _ = run.communicate(timeout=120)
         assert run.returncode == 0 and "No semantic error" in out, f"{name}: {out}"
 
 
-def test_binaries_export_every_fmi2_cs_function_and_carry_their_guid(fmus, tmp_path):
+def test_binaries_export_every_fmi2_cs_function_and_carry_their_guid(c_fmus, tmp_path):
     nm = shutil.which("nm")
-    for name, fmu in fmus.items():
+    for name, fmu in c_fmus.items():
         guid, identifier = read_description(name)
         with Slave(fmu, tmp_path / name) as s:
             binary = tmp_path / name / "binaries" / "linux64" / f"{identifier}.so"
@@ -84,8 +77,8 @@ def test_binaries_export_every_fmi2_cs_function_and_carry_their_guid(fmus, tmp_p
             assert sorted(symbols) == sorted(f"fmi2{f}" for f in FMI2_CS_FUNCTIONS)
 
 
-def test_instantiation_checks_guid_and_interface_type(fmus):
-    with Slave(fmus["Feedthrough"], instantiate=False) as s:
+def test_instantiation_checks_guid_and_interface_type(c_fmus):
+    with Slave(c_fmus["Feedthrough"], instantiate=False) as s:
         assert not s.instantiate(guid="{00000000-0000-0000-0000-000000000000}")
         assert "does not match this binary's" in s.messages[-1]
         model_exchange = s.fmu.fmi2Instantiate(b"me", 0, s.md.guid.encode(), b"file:///tmp", ctypes.byref(s.callbacks),
@@ -109,12 +102,12 @@ def test_builds_are_cached_by_source_hash(tmp_path):
 
 
 # ---- TypesPassThrough -----------------------------------------------------------------------------
-def test_types_pass_through_echoes_every_type_under_simulate_fmu(fmus):
+def test_types_pass_through_echoes_every_type_under_simulate_fmu(c_fmus):
     signals = np.array([(0.0, 0.0, -3, False, 1), (0.5, 0.5, 7, True, 3), (1.0, 1.0, 7, True, 3)],
                        dtype=[("time", float), ("real_in", float), ("int_in", np.int32), ("bool_in", bool),
                               ("enum_in", np.int32)])
     parameters = {"real_param": -10.0, "int_param": 10, "bool_param": False, "enum_param": 3}
-    result = simulate_fmu(str(fmus["TypesPassThrough"]), input=signals, output_interval=0.1,
+    result = simulate_fmu(str(c_fmus["TypesPassThrough"]), input=signals, output_interval=0.1,
                           start_values={"string_in": "ignored"} | parameters,
                           output=["real_out", "int_out", "bool_out", "string_out", "enum_out", *parameters])
     t = result["time"]
@@ -133,8 +126,8 @@ def test_types_pass_through_echoes_every_type_under_simulate_fmu(fmus):
                       "bool_param": np.bool_}  # fmpy records no String variable at all
 
 
-def test_types_pass_through_feeds_each_input_through_at_once(fmus):
-    with Slave(fmus["TypesPassThrough"]) as s:
+def test_types_pass_through_feeds_each_input_through_at_once(c_fmus):
+    with Slave(c_fmus["TypesPassThrough"]) as s:
         s.fmu.setupExperiment()
         s.fmu.enterInitializationMode()
         parameters = {n: s.get(n) for n in ("real_param", "int_param", "bool_param", "string_param", "enum_param")}
@@ -149,19 +142,19 @@ def test_types_pass_through_feeds_each_input_through_at_once(fmus):
 
 
 # ---- Counter --------------------------------------------------------------------------------------
-def test_counter_stops_at_stop_at_under_simulate_fmu(fmus):
-    result = simulate_fmu(str(fmus["Counter"]), output_interval=0.1)  # stop_at = 0.55, stop time 1
+def test_counter_stops_at_stop_at_under_simulate_fmu(c_fmus):
+    result = simulate_fmu(str(c_fmus["Counter"]), output_interval=0.1)  # stop_at = 0.55, stop time 1
     assert np.allclose(result["time"], [*times(5, 0.1), 0.55], rtol=0, atol=1e-12)  # the last row: where it stopped
     assert list(result["count"]) == [0, 1, 2, 3, 4, 5, 5]  # the partial step is not counted
     assert np.allclose(result["time_out"], result["time"], rtol=0, atol=1e-12)
-    on_a_point = simulate_fmu(str(fmus["Counter"]), output_interval=0.1, start_values={"stop_at": 0.5})
+    on_a_point = simulate_fmu(str(c_fmus["Counter"]), output_interval=0.1, start_values={"stop_at": 0.5})
     # the step ending at 0.5 completes; the next one gets nowhere and fmpy records t = 0.5 twice
     assert np.allclose(on_a_point["time"], [*times(5, 0.1), 0.5], rtol=0, atol=1e-12)
     assert list(on_a_point["count"]) == [0, 1, 2, 3, 4, 5, 5]
 
 
-def test_counter_discards_the_step_past_stop_at_and_says_it_terminated(fmus):
-    with Slave(fmus["Counter"]) as s:
+def test_counter_discards_the_step_past_stop_at_and_says_it_terminated(c_fmus):
+    with Slave(c_fmus["Counter"]) as s:
         s.initialize(stop=1.0)
         for k in range(5):
             assert s.step(k * 0.1, 0.1) == OK
@@ -202,8 +195,8 @@ def ideal_ball(t: np.ndarray, h0=1.0, g=9.81, e=0.7, v_min=1e-3):
     return np.where(at_rest, 0.0, h), np.where(at_rest, 0.0, v), n, np.array(bounce_times)
 
 
-def test_bouncing_ball_bounces_at_the_kinematic_times(fmus):
-    result = simulate_fmu(str(fmus["BouncingBall"]), output_interval=0.01)  # 0..3 s, e = 0.7
+def test_bouncing_ball_bounces_at_the_kinematic_times(c_fmus):
+    result = simulate_fmu(str(c_fmus["BouncingBall"]), output_interval=0.01)  # 0..3 s, e = 0.7
     t = result["time"]
     assert np.allclose(t, times(300, 0.01), rtol=0, atol=1e-12)
     h, v, n, bounce_times = ideal_ball(t)
@@ -215,9 +208,9 @@ def test_bouncing_ball_bounces_at_the_kinematic_times(fmus):
     assert np.all(result["h"] >= 0.0) and np.all(result["h"][t > bounce_times[-1]] == 0.0)
 
 
-def test_bouncing_ball_logs_each_bounce_and_needs_a_constant_step(fmus):
+def test_bouncing_ball_logs_each_bounce_and_needs_a_constant_step(c_fmus):
     _, _, _, bounce_times = ideal_ball(np.zeros(1))
-    with Slave(fmus["BouncingBall"]) as s:
+    with Slave(c_fmus["BouncingBall"]) as s:
         s.initialize()
         assert all(s.step(k * 0.01, 0.01) == OK for k in range(150))
         logged = [float(m.group(1)) for m in map(re.compile(r"bounce \d+ at t = (\S+):").match, s.messages) if m]
@@ -233,16 +226,16 @@ def file_numbers() -> dict[str, float]:
     return {k: float(v) for k, v in re.findall(r"^\s*(gain|offset)\s*=\s*(\S+)", text, re.MULTILINE)}
 
 
-def test_resource_reader_applies_the_numbers_of_its_file(fmus):
+def test_resource_reader_applies_the_numbers_of_its_file(c_fmus):
     numbers = file_numbers()
-    result = simulate_fmu(str(fmus["ResourceReader"]), output_interval=0.1, start_values={"u": 2.0},
+    result = simulate_fmu(str(c_fmus["ResourceReader"]), output_interval=0.1, start_values={"u": 2.0},
                           output=["y", "gain", "offset"])
     assert np.all(result["gain"] == numbers["gain"]) and np.all(result["offset"] == numbers["offset"])
     assert np.allclose(result["y"], numbers["gain"] * 2.0 + numbers["offset"], rtol=0, atol=1e-15)
 
 
-def test_resource_reader_without_its_file_fails_clearly(fmus):
-    with Slave(fmus["ResourceReader"]) as s:
+def test_resource_reader_without_its_file_fails_clearly(c_fmus):
+    with Slave(c_fmus["ResourceReader"]) as s:
         s.fmu.setupExperiment()
         s.set(file_name="missing.txt")
         assert status_of(s.fmu.enterInitializationMode) == ERROR
@@ -250,9 +243,9 @@ def test_resource_reader_without_its_file_fails_clearly(fmus):
 
 
 @pytest.mark.parametrize("form", ["as_uri", "file:/path", "localhost", "trailing slash"])
-def test_resource_reader_decodes_its_resource_uri(fmus, tmp_path, form):
+def test_resource_reader_decodes_its_resource_uri(c_fmus, tmp_path, form):
     folder = tmp_path / "res dir %41 é"
-    with Slave(fmus["ResourceReader"], folder, instantiate=False) as s:
+    with Slave(c_fmus["ResourceReader"], folder, instantiate=False) as s:
         resources, quoted = folder / "resources", urllib.parse.quote(str(folder / "resources"))
         uri = {"as_uri": resources.as_uri(), "file:/path": f"file:{quoted}", "localhost": f"file://localhost{quoted}",
                "trailing slash": f"{resources.as_uri()}/"}[form]
@@ -267,8 +260,8 @@ def test_resource_reader_decodes_its_resource_uri(fmus, tmp_path, form):
     ("file://elsewhere/tmp/resources", "a host other than localhost"),
     ("file:///tmp/%zz/resources", "malformed percent-escape"),
 ])
-def test_resource_reader_refuses_other_uris(fmus, uri, message):
-    with Slave(fmus["ResourceReader"], instantiate=False) as s:
+def test_resource_reader_refuses_other_uris(c_fmus, uri, message):
+    with Slave(c_fmus["ResourceReader"], instantiate=False) as s:
         assert s.instantiate(location=uri)
         s.fmu.setupExperiment()
         assert status_of(s.fmu.enterInitializationMode) == ERROR and message in s.messages[-1]
@@ -276,8 +269,8 @@ def test_resource_reader_refuses_other_uris(fmus, uri, message):
 
 
 # ---- Feedthrough ----------------------------------------------------------------------------------
-def test_two_feedthroughs_in_a_loop_settle_at_the_algebraic_solution(fmus):
-    with Slave(fmus["Feedthrough"], name="f1") as f1, Slave(fmus["Feedthrough"], name="f2") as f2:
+def test_two_feedthroughs_in_a_loop_settle_at_the_algebraic_solution(c_fmus):
+    with Slave(c_fmus["Feedthrough"], name="f1") as f1, Slave(c_fmus["Feedthrough"], name="f2") as f2:
         for s, (k, c) in ((f1, (0.5, 1.0)), (f2, (-0.8, 0.0))):
             s.fmu.setupExperiment()
             s.fmu.enterInitializationMode()
@@ -310,13 +303,13 @@ def lti_solution(c: tuple[float, ...], t):
     return alpha + beta * t + gamma * t**2 + transient, beta + 2 * gamma * t + A * transient
 
 
-def test_linear_system_is_exact_for_a_linear_input_under_simulate_fmu(fmus):
+def test_linear_system_is_exact_for_a_linear_input_under_simulate_fmu(c_fmus):
     c = (1.0, 0.5)
     ramp = np.array([(0.0, c[0]), (2.0, c[0] + 2 * c[1])], dtype=[("time", float), ("u", float)])
     kwargs = dict(output_interval=0.01, input=ramp, start_values={"a": A, "b": B, "x_start": X0})
     # fmpy 0.3.32's own set_input_derivatives=True raises a ValueError (it copies the derivatives
     # into a buffer of 9): give u' = c1 before the first step and after each one instead
-    with Slave(fmus["LinearSystem"]) as s:
+    with Slave(c_fmus["LinearSystem"]) as s:
         s.fmu.setRealInputDerivatives([0], [1], [c[1]])
 
         def next_derivative(_time, _recorder) -> bool:
@@ -327,13 +320,13 @@ def test_linear_system_is_exact_for_a_linear_input_under_simulate_fmu(fmus):
     x, _ = lti_solution(c, result["time"])
     assert np.allclose(result["time"], times(200, 0.01), rtol=0, atol=1e-12)
     assert np.max(np.abs(result["y"] - x)) < 1e-13
-    held = simulate_fmu(str(fmus["LinearSystem"]), **kwargs)  # without derivatives: the input is held
+    held = simulate_fmu(str(c_fmus["LinearSystem"]), **kwargs)  # without derivatives: the input is held
     assert np.max(np.abs(held["y"] - x)) > 1e-3
 
 
-def test_linear_system_is_exact_for_a_quadratic_input_with_variable_steps(fmus):
+def test_linear_system_is_exact_for_a_quadratic_input_with_variable_steps(c_fmus):
     c, vr = (1.0, -0.5, 0.75), 0
-    with Slave(fmus["LinearSystem"]) as s:
+    with Slave(c_fmus["LinearSystem"]) as s:
         s.initialize(a=A, b=B, x_start=X0)
         t = 0.0
         for h in [0.05, 0.13, 0.02, 0.2, 0.6] * 3:
@@ -349,16 +342,16 @@ def test_linear_system_is_exact_for_a_quadratic_input_with_variable_steps(fmus):
         assert "order 3 > 2 is not supported" in s.messages[-1]
 
 
-def test_linear_system_refuses_output_derivatives_of_order_two(fmus):
-    with Slave(fmus["LinearSystem"]) as s:
+def test_linear_system_refuses_output_derivatives_of_order_two(c_fmus):
+    with Slave(c_fmus["LinearSystem"]) as s:
         s.initialize()
         assert status_of(s.fmu.getRealOutputDerivatives, [1], [2]) == ERROR
         assert "order 2 is not in 1..1" in s.messages[-1]
 
 
 # ---- Units ----------------------------------------------------------------------------------------
-def test_units_are_declared_with_base_units_and_outputs_follow_time(fmus):
-    md = read_model_description(str(fmus["Units"]))
+def test_units_are_declared_with_base_units_and_outputs_follow_time(c_fmus):
+    md = read_model_description(str(c_fmus["Units"]))
     units = {u.name: u for u in md.unitDefinitions}
     base = {name: {k: getattr(u.baseUnit, k) for k in ("kg", "m", "s", "rad", "factor") if getattr(u.baseUnit, k)}
             for name, u in units.items()}
@@ -368,7 +361,7 @@ def test_units_are_declared_with_base_units_and_outputs_follow_time(fmus):
     assert units["rad"].displayUnits[0].name == "deg"
     assert {v.name: v.unit for v in md.modelVariables} == {"angle": "deg", "position": "mm", "angle_in": "rad",
                                                           "torque": "N.m", "work": "J"}
-    result = simulate_fmu(str(fmus["Units"]), output_interval=0.01,
+    result = simulate_fmu(str(c_fmus["Units"]), output_interval=0.01,
                           start_values={"angle_in": (90.0, "deg"), "torque": 2.0})
     t = result["time"]
     assert np.allclose(t, times(1000, 0.01), rtol=0, atol=1e-9)
