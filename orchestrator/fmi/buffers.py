@@ -1,4 +1,7 @@
-"""Value buffers that FMI calls read from and write into, with a numpy view for the master."""
+"""Value buffers that FMI calls read from and write into, with a numpy view for the master.
+
+One buffer per kind of FMI call: Real (fmi2Real = double), Integer (Integer and Enumeration,
+fmi2Integer = int), Boolean (fmi2Boolean = int, 0/1) and String (fmi2String = const char*)."""
 
 from __future__ import annotations
 
@@ -6,15 +9,33 @@ import ctypes
 
 import numpy as np
 
+C_TYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int, "String": ctypes.c_char_p}
+KIND_OF = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
+KINDS = ("Real", "Integer", "Boolean", "String")  # the order of a run's buffers
+GETTERS = {kind: f"fmi2Get{kind}" for kind in KINDS}
+SETTERS = {kind: f"fmi2Set{kind}" for kind in KINDS}
+_NUMPY = {"Real": np.float64, "Integer": np.intc, "Boolean": np.intc}
 
-class RealBuffer:
-    """`size` doubles: `.values` for FMI calls (and fast item access), `.array` a numpy view."""
 
-    def __init__(self, size: int):
-        self.size = size
-        self.values = (ctypes.c_double * max(1, size))()
-        self.array = np.frombuffer(self.values, dtype=np.float64)[:size]
+class TypedBuffer:
+    """`size` values of one kind: `.values` for FMI calls (and fast item access), `.array` a numpy
+    view (None for strings)."""
+
+    def __init__(self, kind: str, size: int):
+        self.kind, self.size = kind, size
+        self.c_type = C_TYPES[kind]
+        self.values = (self.c_type * max(1, size))()
+        self.array = np.frombuffer(self.values, dtype=_NUMPY[kind])[:size] if kind in _NUMPY else None
 
     def slice(self, offset: int, count: int):
         """A view of `count` values from `offset`, for an FMI call that fills part of the buffer."""
-        return (ctypes.c_double * count).from_buffer(self.values, offset * 8)
+        return (self.c_type * count).from_buffer(self.values, offset * ctypes.sizeof(self.c_type))
+
+    def texts(self) -> list[str]:
+        """A String buffer's values, decoded (None, an FMU's null pointer, reads as "")."""
+        return [(v or b"").decode("utf-8", errors="replace") for v in self.values[: self.size]]
+
+
+class RealBuffer(TypedBuffer):
+    def __init__(self, size: int):
+        super().__init__("Real", size)

@@ -20,6 +20,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from ..errors import FmiError
 from ..model.fmu import ModelInfo
+from .buffers import GETTERS, SETTERS
 from .fmpy_bridge import raw_functions
 from .log_routing import arm_log_proxy, logging_callbacks, release_logging_callbacks
 from .status import Status, status_name
@@ -28,6 +29,8 @@ from .teardown import free_slave, release_python_guard, unload_library
 _SETTERS = {"Real": ("fmi2SetReal", ctypes.c_double, float), "Integer": ("fmi2SetInteger", ctypes.c_int, int),
             "Enumeration": ("fmi2SetInteger", ctypes.c_int, int), "Boolean": ("fmi2SetBoolean", ctypes.c_int, int),
             "String": ("fmi2SetString", ctypes.c_char_p, lambda v: str(v).encode("utf-8"))}
+
+FMI2_TERMINATED, FMI2_LAST_SUCCESSFUL_TIME = 3, 2  # fmi2StatusKind: fmi2Terminated, fmi2LastSuccessfulTime
 
 
 class FmuInstance:
@@ -127,14 +130,31 @@ class FmuInstance:
             self._slave.component, (ctypes.c_uint * len(vrs))(*vrs), len(vrs), values))
         return list(values)
 
+    def terminated_at(self) -> float | None:
+        """After a step returned fmi2Discard: the time at which the FMU asked to end the simulation
+        (fmi2Terminated true; its fmi2LastSuccessfulTime), or None if it did not ask."""
+        flag, time = ctypes.c_int(0), ctypes.c_double(0.0)
+        status = self._raw["fmi2GetBooleanStatus"](self._slave.component, FMI2_TERMINATED, ctypes.byref(flag))
+        if status > Status.WARNING or not flag.value:
+            return None
+        status = self._raw["fmi2GetRealStatus"](self._slave.component, FMI2_LAST_SUCCESSFUL_TIME, ctypes.byref(time))
+        return time.value if status <= Status.WARNING else None
+
     # ---- prebound raw calls (per-step path) -----------------------------------------------
+    def reader(self, kind: str, names: list[str], buffer) -> partial:
+        """A call `() -> status` that reads the variables `names` of one buffer kind (Real, Integer,
+        Boolean, String) into the ctypes `buffer`."""
+        return partial(self._raw[GETTERS[kind]], self._slave.component, self._references(names), len(names), buffer)
+
+    def writer(self, kind: str, names: list[str], buffer) -> partial:
+        """A call `() -> status` that sets the variables `names` of one buffer kind from `buffer`."""
+        return partial(self._raw[SETTERS[kind]], self._slave.component, self._references(names), len(names), buffer)
+
     def real_reader(self, names: list[str], buffer) -> partial:
-        """A call `() -> status` that reads the Real variables `names` into the ctypes `buffer`."""
-        return partial(self._raw["fmi2GetReal"], self._slave.component, self._references(names), len(names), buffer)
+        return self.reader("Real", names, buffer)
 
     def real_writer(self, names: list[str], buffer) -> partial:
-        """A call `() -> status` that sets the Real variables `names` from the ctypes `buffer`."""
-        return partial(self._raw["fmi2SetReal"], self._slave.component, self._references(names), len(names), buffer)
+        return self.writer("Real", names, buffer)
 
     def stepper(self) -> partial:
         """A call `(t, h, noSetFMUStatePriorToCurrentPoint) -> status` (fmi2DoStep)."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 import zipfile
 from pathlib import Path
 
@@ -42,8 +43,7 @@ def _read_model_info(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
     for v in md.modelVariables:
         if not v.name:
             raise ModelFileError("a ScalarVariable without a name in modelDescription.xml")
-        variables[v.name] = Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
-                                     v.description or "", v.start)
+        variables[v.name] = _variable(v)
     inputs = frozenset(v.name for v in md.modelVariables if v.causality == "input")
     feedthrough = {}
     for unknown in md.outputs:
@@ -51,7 +51,36 @@ def _read_model_info(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
         deps = unknown.dependencies
         feedthrough[unknown.variable.name] = inputs if deps is None else frozenset(d.name for d in deps) & inputs
     cs = md.coSimulation
-    return ModelInfo(path, md.guid, cs.modelIdentifier if cs else "", cs is not None, variables, feedthrough)
+    return ModelInfo(path, md.guid, cs.modelIdentifier if cs else "", cs is not None, variables, feedthrough,
+                     _default_experiment(md.defaultExperiment))
+
+
+def _variable(v) -> Variable:
+    declared = v.declaredType
+    items = ()
+    if v.type == "Enumeration" and declared is not None:
+        try:
+            items = tuple((item.name, int(item.value)) for item in declared.items)
+        except (TypeError, ValueError):
+            raise ModelFileError(f"{v.name}: an Enumeration item without an integer value") from None
+    minimum = v.min if v.min is not None else getattr(declared, "min", None)
+    maximum = v.max if v.max is not None else getattr(declared, "max", None)
+    return Variable(v.name, v.valueReference, v.type, v.causality, v.variability, v.description or "", v.start,
+                    v.initial if v.causality != "input" else None, minimum, maximum, items,
+                    declared.name if declared is not None else None)
+
+
+def _default_experiment(experiment) -> dict[str, float]:
+    """The start, stop and step of a DefaultExperiment that are given and finite."""
+    found = {}
+    for key, attribute in (("start", "startTime"), ("stop", "stopTime"), ("step", "stepSize")):
+        try:
+            value = float(getattr(experiment, attribute, None))
+        except (TypeError, ValueError):
+            continue
+        if math.isfinite(value):
+            found[key] = value
+    return found
 
 
 def _check_archive(path: Path) -> None:

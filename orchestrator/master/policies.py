@@ -29,11 +29,11 @@ class GaussSeidel:
     def step(self, t: float, h: float) -> Failure | None:
         for instance, feed, do_step, read in self.stages:
             if feed is not None and (status := feed()) > _LAST_GOOD:
-                return Failure(instance, "fmi2SetReal", status)
+                return Failure(instance, _function(feed, "fmi2SetReal"), status)
             if (status := do_step(t, h, 1)) > _LAST_GOOD:
                 return Failure(instance, "fmi2DoStep", status)
             if read is not None and (status := read()) > _LAST_GOOD:
-                return Failure(instance, "fmi2GetReal", status)
+                return Failure(instance, _function(read, "fmi2GetReal"), status)
         return None
 
 
@@ -43,14 +43,19 @@ class Jacobi(GaussSeidel):
     def step(self, t: float, h: float) -> Failure | None:
         for instance, feed, _, _ in self.stages:
             if feed is not None and (status := feed()) > _LAST_GOOD:
-                return Failure(instance, "fmi2SetReal", status)
+                return Failure(instance, _function(feed, "fmi2SetReal"), status)
         for instance, _, do_step, _ in self.stages:
             if (status := do_step(t, h, 1)) > _LAST_GOOD:
                 return Failure(instance, "fmi2DoStep", status)
         for instance, _, _, read in self.stages:
             if read is not None and (status := read()) > _LAST_GOOD:
-                return Failure(instance, "fmi2GetReal", status)
+                return Failure(instance, _function(read, "fmi2GetReal"), status)
         return None
+
+
+def _function(call, default: str) -> str:
+    """The FMI function a failed call made (a call of several kinds says which)."""
+    return getattr(call, "function", default)
 
 
 POLICIES = {"gauss-seidel": GaussSeidel, "jacobi": Jacobi}

@@ -63,9 +63,9 @@ def _initialize(stages, start: float) -> None:
         for instance, feed, _, read in stages:
             for function, call in (("fmi2SetReal", feed), ("fmi2GetReal", read)):
                 if call is not None and (status := call()) > Status.WARNING:
-                    raise instance.failure(function, status, start)
+                    raise instance.failure(getattr(call, "function", function), status, start)
     for instance, *_ in stages:
         instance.exit_initialization_mode()
     for instance, _, _, read in stages:
         if read is not None and (status := read()) > Status.WARNING:
-            raise instance.failure("fmi2GetReal", status, start)
+            raise instance.failure(getattr(read, "function", "fmi2GetReal"), status, start)

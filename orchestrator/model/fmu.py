@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 
@@ -15,6 +15,11 @@ class Variable:
     variability: str
     description: str
     start: str | None  # as written in modelDescription.xml
+    initial: str | None = None  # "exact", "approx", "calculated" (FMI 2.0 defaults filled in), None for inputs
+    minimum: str | None = None  # as written (own attribute, else the declared type's)
+    maximum: str | None = None
+    items: tuple[tuple[str, int], ...] = ()  # an Enumeration's (name, value) items, in declared order
+    declared_type: str | None = None
 
 
 @dataclass(frozen=True)
@@ -27,6 +32,7 @@ class ModelInfo:
     co_simulation: bool
     variables: dict[str, Variable]
     feedthrough: dict[str, frozenset[str]]  # output -> inputs it depends on directly
+    default_experiment: dict[str, float] = field(default_factory=dict)  # start/stop/step the FMU gives
 
     def with_causality(self, *causalities: str) -> list[str]:
         return [v.name for v in self.variables.values() if v.causality in causalities]

@@ -1,7 +1,7 @@
 """A validated scenario: frozen objects that the master runs and the writers export.
 
 Changes are made to the objects (`with_overrides`, `with_experiment`), checked by the same rules
-as a file's values (`check_assignment`, `experiment_problems`), and never by re-reading a file.
+as a file's values (validate.variables.check_assignment, `experiment_problems`), and never by re-reading a file.
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from typing import Any
 
 from .fmu import ModelInfo
 from .frozen import FrozenMap
-from .keys import ALGORITHMS, SETTABLE_CAUSALITIES
+from .keys import ALGORITHMS
 from .problems import ProblemList
-from .values import suggestion, typed_value, with_article
+from .values import suggestion
 
 STEP_TOLERANCE = 1e-9  # relative: how close (stop - start)/step must be to a whole number
 TIME_RESOLUTION = 1e-6  # the spacing of doubles near the run's times, relative to the step, at most
@@ -63,7 +63,7 @@ class Scenario:
     components: FrozenMap  # name -> Component, in the order declared
     connections: tuple[Connection, ...]
     experiment: Experiment
-    record: tuple[str, ...] | None  # None: every Real output of every component
+    record: tuple[str, ...] | None  # None: every output of every component
     record_interval: float | None  # None: every communication step
     warnings: tuple[str, ...] = ()
     overrides: FrozenMap = field(default_factory=FrozenMap, repr=False)  # what with_overrides set, in order
@@ -71,6 +71,8 @@ class Scenario:
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
         """The same scenario with more values set (`instance.name` -> value), each checked like a
         file's value; a ScenarioError lists every refused one."""
+        from ..validate.variables import check_assignment  # the validator's rules, for values set later
+
         if not overrides:
             return self
         problems = ProblemList(self.label)
@@ -107,20 +109,7 @@ class Scenario:
         if self.record is not None:
             return list(self.record)
         return [f"{c.name}.{v.name}" for c in self.components.values()
-                for v in c.model.variables.values() if v.causality == "output" and v.type == "Real"]
-
-
-def check_assignment(component: str, model: ModelInfo, name: str, value: Any) -> tuple[str | None, Any]:
-    """(problem or None, the value typed for its setter) of `component.name = value`."""
-    var = model.variables.get(name)
-    if var is None:
-        hint = suggestion(name, model.with_causality(*SETTABLE_CAUSALITIES), f"{component}.")
-        return f"{component} has no parameter or input '{name}'{hint}", None
-    if var.causality not in SETTABLE_CAUSALITIES or var.variability == "constant":
-        what = "a constant" if var.variability == "constant" else with_article(var.causality)
-        return f"{component}.{name} is {what}; only parameters and inputs can be set", None
-    problem, typed = typed_value(var.type, value)
-    return (f"{component}.{name} ({var.type}) {problem}", None) if problem else (None, typed)
+                for v in c.model.variables.values() if v.causality == "output"]
 
 
 def experiment_problems(values: Mapping[str, Any], record_interval: float | None) -> list[tuple[str, str]]:

@@ -17,12 +17,12 @@ from ..model.scenario import (
     Connection,
     Experiment,
     Scenario,
-    check_assignment,
     experiment_problems,
     record_interval_problem,
 )
 from ..model.spec import ComponentSpec, ScenarioSpec
 from ..model.values import suggestion, with_article
+from .variables import check_assignment, connection_type_problem
 
 
 def validate_scenario(spec: ScenarioSpec, overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -51,7 +51,7 @@ class _Validator:
         for dotted, value in overrides.items():
             self.override(dotted, value, components)
         if not self.problems:
-            self.unconnected_inputs(components, connections)
+            self.unconnected_inputs(components, connections, set(overrides))
             self.feedthrough_loops(components, connections)
         self.problems.raise_if_any()
         scenario = Scenario(self.lines.label, self.spec.path, self.spec.description, FrozenMap(components),
@@ -135,7 +135,9 @@ class _Validator:
             ok = self.endpoint(text, components, connection.source, connection.output, "output", where)
             ok &= self.endpoint(text, components, connection.target, connection.input, "input", where)
             target = f"{connection.target}.{connection.input}"
-            if ok and target in fed:
+            if ok and (problem := self.types(connection, components)):
+                self.problem(f'connections: "{text}"', problem, *where)
+            elif ok and target in fed:
                 first, first_line = fed[target]
                 self.problem("connections", f'"{text}": {target} is fed twice (also by "{first}"'
                              f'{f" on line {first_line}" if first_line else ""})', *where)
@@ -163,21 +165,28 @@ class _Validator:
             self.problem(key, f"{component}.{name} is {with_article(var.causality)}; a connection must {direction}",
                          *where)
             return False
-        if var.type != "Real":
-            self.problem(key, f"{component}.{name} is {var.type}; only Real variables can be connected", *where)
-            return False
         return True
 
-    def unconnected_inputs(self, components: dict[str, Component], connections: list[Connection]) -> None:
+    @staticmethod
+    def types(connection: Connection, components: dict[str, Component]) -> str | None:
+        output = components[connection.source].model.variables[connection.output]
+        input_ = components[connection.target].model.variables[connection.input]
+        return connection_type_problem(f"{connection.source}.{connection.output}", output,
+                                       f"{connection.target}.{connection.input}", input_)
+
+    def unconnected_inputs(self, components: dict[str, Component], connections: list[Connection],
+                           overridden: set[str]) -> None:
+        """A warning for each input neither connected nor given a value (by the file or --set)."""
         fed = {(c.target, c.input) for c in connections}
         for c in components.values():
             for name in c.model.with_causality("input"):
-                if (c.name, name) not in fed:
-                    start = c.parameters.get(name, c.model.variables[name].start)
+                given = name in c.parameters or f"{c.name}.{name}" in overridden
+                if (c.name, name) not in fed and not given:
+                    start = c.model.variables[name].start
                     line = self.lines.line("components", c.name)
                     where = f"{self.lines.label}:{line}" if line else self.lines.label
                     self.warnings.append(f"{where}: components.{c.name}: input {c.name}.{name} is not connected; "
-                                         f"its start value {start} is used")
+                                         f"its start value {start} is used (give it a value to say so)")
 
     def feedthrough_loops(self, components: dict[str, Component], connections: list[Connection]) -> None:
         cycle = feedthrough_cycle(components, connections)
@@ -212,5 +221,3 @@ class _Validator:
         if var is None:
             hint = suggestion(name, model.variables, f"{component}.")
             self.problem("record.variables", f"{component} has no variable '{name}'{hint}", *where)
-        elif var.type != "Real":
-            self.problem("record.variables", f"{dotted} is {var.type}; only Real variables are recorded", *where)

@@ -13,9 +13,8 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..formats.scenario_file import read_scenario_spec
-from ..model.keys import SETTABLE_CAUSALITIES
 from ..model.problems import ProblemList
-from ..model.scenario import Experiment, Scenario, check_assignment, experiment_problems
+from ..model.scenario import Experiment, Scenario, experiment_problems
 from ..model.spec import SweepSpec
 from ..model.values import shown, suggestion
 from ..sweep.expressions import CONSTANTS, Expression, ExpressionError
@@ -23,6 +22,7 @@ from ..sweep.metric_kinds import KINDS, METRIC_KEYS
 from ..sweep.spec import Metric, Sweep, Variant
 from .names import DOTTED, IDENTIFIER
 from .scenario import validate_scenario
+from .variables import check_assignment, start_value_problem
 
 MAX_VARIANTS = 1_000_000  # a grid of more variants is refused before it is built
 
@@ -213,7 +213,7 @@ class _SweepValidator:
                 continue
             model = scenario.components[component].model
             var = model.variables.get(variable)
-            if var is None or var.causality not in SETTABLE_CAUSALITIES or var.variability == "constant":
+            if var is None or start_value_problem(component, var):
                 self.problem(key, check_assignment(component, model, variable, None)[0], *where)
                 continue
             for variant in variants:

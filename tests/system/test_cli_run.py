@@ -28,7 +28,6 @@ BROKEN_SCENARIOS = {
     "into_output": (2, r"plant\.phi1 is an output; a connection must end at an input"),
     "into_parameter": (2, r"plant\.m1 is a parameter; a connection must end at an input"),
     "from_input": (2, r'"plant\.u -> plant\.u": plant\.u is an input; a connection must start at an output'),
-    "parameter_is_output": (10, r"components\.plant\.parameters\.vx: plant\.vx is an output; only parameters"),
     "unknown_parameter": (6, r"source has no parameter or input 'amplitud' \(did you mean source\.amplitude\?\)"),
     "fed_twice": (3, r'plant\.u is fed twice \(also by "source\.y -> plant\.u" on line 2\)'),
     "non_numeric": (6, r"components\.source\.parameters\.f: source\.f \(Real\) must be a number, got 'fast'"),

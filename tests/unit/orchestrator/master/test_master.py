@@ -81,7 +81,7 @@ def test_record_interval_keeps_every_nth_step(test_fmus):
 
 def test_boolean_integer_and_input_start_values_use_their_setters(test_fmus):
     scenario = scenario_of(probe(test_fmus, "negate = true, count = 3, u = 0.5", stop=1.0, step=0.25))
-    assert any("probe.u is not connected; its start value 0.5 is used" in w for w in scenario.warnings)
+    assert scenario.warnings == ()  # u is given a value: not a forgotten connection
     result = run(scenario)
     np.testing.assert_allclose(result["probe.y"][1:], -3 * result.time[1:] + 0.5, rtol=1e-14)
 

@@ -122,7 +122,7 @@ stepp = 1e-3
 
 [vary]
 "source.ff" = [1.0, 2.0]
-"plant.phi1" = [0.1]
+"plant.phi1" = [0.1]  # an output with initial="exact": FMI 2.0 lets it have a start value
 "source.f" = {{ linspce = [1, 2, 3] }}
 f_scale = {{ logspace = [0, 2, 3] }}
 k = []
@@ -149,7 +149,6 @@ def test_a_broken_sweep_file_reports_every_problem_with_file_line_and_key(built_
         (2, r"metircs: unknown key \(did you mean metrics\?\)"),
         (6, r"experiment\.stepp: unknown key \(did you mean step\?\)"),
         (9, r"vary\.source\.ff: source has no parameter or input 'ff' \(did you mean source\.f\?\)"),
-        (10, r"vary\.plant\.phi1: plant\.phi1 is an output; only parameters and inputs can be set"),
         (11, r"vary\.source\.f: must be a list of values.* \(did you mean linspace\?\)"),
         (12, r"vary\.f_scale: logspace end values must be > 0 \(they are values, not exponents\)"),
         (13, r"vary\.k: must be a non-empty list of finite numbers"),
@@ -175,7 +174,7 @@ def test_the_command_line_prints_one_line_per_problem_and_exits_2(built_fmus, tm
     assert cli.main(["sweep", str(path), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    assert len(err.splitlines()) == 16 and all(line.startswith(f"error: {path}:") for line in err.splitlines())
+    assert len(err.splitlines()) == 15 and all(line.startswith(f"error: {path}:") for line in err.splitlines())
 
 
 def test_missing_and_unparsable_files_are_user_errors(tmp_path):

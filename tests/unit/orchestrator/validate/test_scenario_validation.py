@@ -103,7 +103,7 @@ def test_unconnected_input_is_a_warning_with_its_start_value(test_fmus, tmp_path
     text = two_blocks(test_fmus["OrchTestIntegrator"], test_fmus["OrchTestIntegrator"], '"a.y -> b.u"')
     scenario = parse_scenario(text, tmp_path / "s.toml")
     assert scenario.warnings == (f"{tmp_path / 's.toml'}:2: components.a: input a.u is not connected; "
-                                 "its start value 0 is used",)
+                                 "its start value 0 is used (give it a value to say so)",)
 
 
 def test_values_are_typed_for_their_setter(built_fmus):
@@ -113,8 +113,7 @@ def test_values_are_typed_for_their_setter(built_fmus):
                                                                            float)
     with pytest.raises(ScenarioError, match=r"--set source\.f: source\.f \(Real\) must be a number, got True"):
         fig2.with_overrides({"source.f": True})
-    with pytest.raises(ScenarioError, match=r"--set plant\.vx: plant\.vx is an output; only parameters and inputs"):
-        fig2.with_overrides({"plant.vx": 0.0})
+    assert fig2.with_overrides({"plant.vx": 0.0}).components["plant"].parameters["vx"] == 0.0  # initial="exact"
     with pytest.raises(ScenarioError, match=r"--set sorce\.f: no component 'sorce' \(did you mean source\?\)"):
         fig2.with_overrides({"sorce.f": 1.0})
 
