@@ -51,6 +51,10 @@ def main(args) -> int:
         raise result.stopped
     if interrupted:
         raise Interrupted(f"interrupted while writing the results; {csv} holds all {len(result)} rows")
+    if result.ended_by is not None:
+        print(result.ended_by)
+        print(f"wrote {csv}: {len(result)} rows up to t = {result.ended_by.time:g} s in {seconds:.2f} s")
+        return 0
     print(f"wrote {csv}: {len(result)} rows, {scenario.experiment.n_steps} steps in {seconds:.2f} s")
     return 0
 

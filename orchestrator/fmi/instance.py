@@ -132,7 +132,11 @@ class FmuInstance:
 
     def terminated_at(self) -> float | None:
         """After a step returned fmi2Discard: the time at which the FMU asked to end the simulation
-        (fmi2Terminated true; its fmi2LastSuccessfulTime), or None if it did not ask."""
+        (fmi2Terminated true; its fmi2LastSuccessfulTime), or None if it did not ask. PythonFMU
+        answers fmi2Terminated true after every discarded step, so its discards stay failures
+        (a block's do_step returns False when its physics cannot go on)."""
+        if self.model.generation_tool.startswith("PythonFMU"):
+            return None
         flag, time = ctypes.c_int(0), ctypes.c_double(0.0)
         status = self._raw["fmi2GetBooleanStatus"](self._slave.component, FMI2_TERMINATED, ctypes.byref(flag))
         if status > Status.WARNING or not flag.value:

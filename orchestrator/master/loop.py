@@ -14,8 +14,9 @@ CHUNKS = 200  # progress reports per run
 
 def time_loop(policy, exchange: Exchange, recorder: Recorder, t0: float, h: float, n_steps: int,
               interrupted: list, progress=None):
-    """Run n_steps; returns None, or the SimulationStopped that ended the run early. `progress(k)`
-    is called after every n_steps/CHUNKS steps; `interrupted` turns non-empty on Ctrl-C or SIGTERM."""
+    """Run n_steps; returns None, the SimulationStopped that ended the run early, or the EndedBy of
+    an FMU that ended it (a normal end). `progress(k)` is called after every n_steps/CHUNKS steps;
+    `interrupted` turns non-empty on Ctrl-C or SIGTERM."""
     values, dot, isfinite = exchange.array, exchange.array.dot, math.isfinite
     step, record, every = policy.step, recorder.record, recorder.every
     if not isfinite(dot(values)) and (bad := exchange.non_finite()):  # NaN/inf anywhere makes v.v non-finite
@@ -27,7 +28,7 @@ def time_loop(policy, exchange: Exchange, recorder: Recorder, t0: float, h: floa
             t = t0 + (k - 1) * h
             failure = step(t, h)
             if failure is not None:
-                return stops.failed(failure, t, h)
+                return stops.end_requested(failure, exchange, recorder, t0, h) or stops.failed(failure, t, h)
             if not isfinite(dot(values)) and (bad := exchange.non_finite()):
                 return stops.non_finite(exchange, bad, t0 + k * h)
             if k % every == 0:

@@ -8,7 +8,7 @@ from ..errors import Interrupted
 from ..fmi import FmuInstance, Status
 from ..model.graph import stepping_order
 from ..model.scenario import Scenario
-from ..results import Result
+from ..results import EndedBy, Result
 from ..signals import stop_signals_as_flag
 from .exchange import Exchange
 from .loop import time_loop
@@ -18,7 +18,8 @@ from .recorder import Recorder
 
 def run(scenario: Scenario, progress=None) -> Result:
     """Run the scenario; a run that stops early (an FMU's failure, Ctrl-C in the loop) returns its
-    rows so far with `stopped` set. Raises FmiError if an FMU cannot be instantiated or
+    rows so far with `stopped` set; one that an FMU ended (fmi2Terminated) ends normally, with its
+    last row at that time and `ended_by` set. Raises FmiError if an FMU cannot be instantiated or
     initialized, Interrupted on Ctrl-C before the loop. `progress`, if given, has `start(n_steps)`
     and is called with the number of steps done every so often."""
     exp = scenario.experiment
@@ -46,7 +47,10 @@ def run(scenario: Scenario, progress=None) -> Result:
             progress.start(exp.n_steps)
         stopped = time_loop(POLICIES[exp.algorithm](stages), exchange, recorder, exp.start, exp.step, exp.n_steps,
                             interrupted, progress)
-        return recorder.result(exchange, recorded, exp.start, exp.step, stopped)
+        ended_by = stopped if isinstance(stopped, EndedBy) else None
+        result = recorder.result(exchange, recorded, exp.start, exp.step, None if ended_by else stopped)
+        result.ended_by = ended_by
+        return result
 
 
 def _stop_if(interrupted: list, when: str) -> None:

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from ..errors import SimulationStopped
-from ..fmi.status import status_name
+from ..fmi.status import Status, status_name
+from ..results import EndedBy
 from .exchange import Exchange
 from .policies import Failure
+from .recorder import Recorder
 
 
 def _stop(message: str, instance: str | None, variable: str | None, time: float, status: str) -> SimulationStopped:
@@ -30,3 +32,21 @@ def failed(failure: Failure, t: float, h: float) -> SimulationStopped:
                f"{status_name(failure.status)} in the step from t = {t:g} s to {t + h:g} s"
                + (f": {error.detail}" if error.detail else ""))
     return _stop(message, failure.instance.name, None, t, error.status)
+
+
+def end_requested(failure: Failure, exchange: Exchange, recorder: Recorder, t0: float, h: float) -> EndedBy | None:
+    """If the failed call was a step the FMU discarded because it ended the simulation
+    (fmi2Terminated): its outputs at that time as the last row (unless a row already has that
+    time), and who ended the run when; else None. The other instances' values are as last read."""
+    if failure.function != "fmi2DoStep" or failure.status != Status.DISCARD:
+        return None
+    instance = failure.instance
+    end = instance.terminated_at()
+    if end is None:
+        return None
+    read = exchange.readers.get(instance.name)
+    if read is not None and read() > Status.WARNING:
+        return EndedBy(instance.name, end)  # its outputs at the end cannot be read: the rows so far
+    if end > t0 + (recorder.rows - 1) * recorder.every * h:
+        recorder.record_last(end)
+    return EndedBy(instance.name, end)

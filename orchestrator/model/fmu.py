@@ -33,6 +33,7 @@ class ModelInfo:
     variables: dict[str, Variable]
     feedthrough: dict[str, frozenset[str]]  # output -> inputs it depends on directly
     default_experiment: dict[str, float] = field(default_factory=dict)  # start/stop/step the FMU gives
+    generation_tool: str = ""
 
     def with_causality(self, *causalities: str) -> list[str]:
         return [v.name for v in self.variables.values() if v.causality in causalities]

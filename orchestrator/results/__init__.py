@@ -1,5 +1,5 @@
 """What a run produces: the Result table, and its files (CSV, plot)."""
 
-from .result import Result, read_csv
+from .result import EndedBy, Result, read_csv
 
-__all__ = ["Result", "read_csv"]
+__all__ = ["EndedBy", "Result", "read_csv"]

@@ -15,6 +15,17 @@ from ..files import atomic_write
 INTEGER_TYPES = ("Integer", "Enumeration", "Boolean")  # written as integers (Booleans 0/1)
 
 
+@dataclass(frozen=True)
+class EndedBy:
+    """An FMU that ended the run itself (fmi2Discard with fmi2Terminated true), and when."""
+
+    instance: str
+    time: float  # its fmi2LastSuccessfulTime
+
+    def __str__(self) -> str:
+        return f"{self.instance} ended the run at t = {self.time:.6g} s (the FMU requested termination)"
+
+
 @dataclass
 class Result:
     columns: list[str]  # "time" first
@@ -22,6 +33,7 @@ class Result:
     stopped: SimulationStopped | None = None
     types: tuple[str, ...] | None = None  # the FMI type of each column; None: all Real
     strings: dict[str, list[str]] = field(default_factory=dict)  # the values of String columns
+    ended_by: EndedBy | None = None  # a normal end before the stop time, asked for by an FMU
 
     def __getitem__(self, column: str) -> np.ndarray:
         if column in self.strings:

@@ -12,37 +12,13 @@ import pytest
 from fmpy import simulate_fmu
 
 from orchestrator.errors import ScenarioError
-from orchestrator.formats.loading import parse_scenario
 from orchestrator.master import run
 from orchestrator.results import read_csv
+from tests.fixtures.c_fmus.scenarios import scenario
 
 TEXT = 'a "quoted", text'
 INPUTS = {"real_in": 2.5, "int_in": -7, "bool_in": True, "string_in": TEXT, "enum_in": 3}
 OUTPUTS = ["real_out", "int_out", "bool_out", "string_out", "enum_out"]
-
-
-def toml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    return f'"{value.replace(chr(34), chr(92) + chr(34))}"' if isinstance(value, str) else repr(value)
-
-
-def scenario_text(components: dict[str, tuple], connections=(), stop=1.0, step=0.1, record=None) -> str:
-    lines = []
-    for name, (fmu, values) in components.items():
-        table = ", ".join(f"{k} = {toml_value(v)}" for k, v in values.items())
-        lines += [f"[components.{name}]", f'fmu = "{fmu}"', f"parameters = {{ {table} }}"]
-    lines += [f"connections = {list(connections)!r}".replace("'", '"')] if connections else []
-    lines += ["[experiment]", f"stop = {stop}", f"step = {step}"]
-    if record is not None:
-        lines += ["[record]", f"variables = {list(record)!r}".replace("'", '"')]
-    # connections must come before the first table
-    body = [line for line in lines if line.startswith("connections")]
-    return "\n".join(body + [line for line in lines if not line.startswith("connections")]) + "\n"
-
-
-def scenario(tmp_path, components, connections=(), overrides=None, **kwargs):
-    return parse_scenario(scenario_text(components, connections, **kwargs), tmp_path / "s.toml", overrides)
 
 
 def problems_of(tmp_path, components, connections=(), overrides=None) -> list[str]:
