@@ -38,9 +38,9 @@ def times(n: int, h: float) -> np.ndarray:
 
 
 # ---- every FMU ------------------------------------------------------------------------------------
-def test_there_are_the_eight_fmus(c_fmus):
+def test_there_are_the_nine_fmus(c_fmus):
     assert set(c_fmus) == {"TypesPassThrough", "Counter", "BouncingBall", "ResourceReader", "Feedthrough",
-                         "LinearSystem", "LinearSystemNoState", "Units"}
+                           "Accumulator", "LinearSystem", "LinearSystemNoState", "Units"}
 
 
 @pytest.mark.parametrize("name", fmu_names())

@@ -78,6 +78,22 @@ def test_fixed_parameter_cannot_change_while_stepping(c_fmus):
         assert "int_param (causality parameter, not tunable) cannot be set in state StepComplete" in s.messages[-1]
 
 
+def test_outputs_with_initial_exact_are_set_until_initialization_ends(c_fmus):
+    with Slave(c_fmus["Accumulator"]) as s:
+        s.fmu.setupExperiment()
+        s.set(x=3.0, n=10)  # Instantiated
+        s.fmu.enterInitializationMode()
+        s.set(x=4.0)
+        s.fmu.exitInitializationMode()
+        assert (s.get("x"), s.get("n")) == (4.0, 10)
+        assert status_of(s.set, x=5.0) == ERROR
+        assert "x (causality output) cannot be set in state StepComplete" in s.messages[-1]
+    for name in ("du", "two"):  # a local with initial="calculated", a constant
+        with Slave(c_fmus["Accumulator"]) as s:
+            s.fmu.setupExperiment()
+            assert status_of(s.set, **{name: 1.0}) == ERROR and f"{name} (causality" in s.messages[-1]
+
+
 # ---- FMU states ---------------------------------------------------------------------------------
 STATEFUL = [n for n in fmu_names() if n != "LinearSystemNoState"]
 START = {"LinearSystem": {"x_start": 1.0, "u": 0.5}, "Feedthrough": {"u": 1.0, "c": 0.5}, "ResourceReader": {"u": 1.0},
