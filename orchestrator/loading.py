@@ -3,23 +3,35 @@ then the one validator (orchestrator.validate) checks it against the FMUs it nam
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from .formats.fmu_file import fmu_overrides, is_fmu
 from .formats.scenario_file import read_scenario_spec
 from .formats.scenario_toml import parse_scenario_text
 from .formats.sweep_toml import read_sweep_toml
 from .model.scenario import Scenario
+from .model.spec import ExperimentSpec
 from .sweep.spec import Sweep
 from .validate import validate_scenario, validate_sweep
 
 __all__ = ["load_scenario", "load_sweep", "parse_scenario", "read_scenario_spec"]
 
 
-def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
-    """Read and validate a scenario file of any format; a ScenarioError lists every problem."""
-    return validate_scenario(read_scenario_spec(path), overrides)
+def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None,
+                  experiment: Mapping[str, float] | None = None) -> Scenario:
+    """Read and validate a scenario file of any format (or an FMU alone); a ScenarioError lists
+    every problem. `experiment` (start, stop, step) replaces what the file says; an FMU's
+    `overrides` may leave out the instance name."""
+    spec = read_scenario_spec(path)
+    if experiment:
+        spec = dataclasses.replace(spec, experiment=dataclasses.replace(spec.experiment or ExperimentSpec(),
+                                                                        **experiment))
+    if is_fmu(path) and overrides:
+        overrides = fmu_overrides(path, dict(overrides))
+    return validate_scenario(spec, overrides)
 
 
 def load_sweep(path: str | Path) -> Sweep:

@@ -1,4 +1,4 @@
-"""`orchestrator run SCENARIO --out DIR [--set k=v ...] [--no-plot]`: DIR/result.csv (+ result.png)."""
+"""`orchestrator run SCENARIO|X.fmu --out DIR [--set k=v ...] [--stop S] [--no-plot]`: DIR/result.csv (+ .png)."""
 
 from __future__ import annotations
 
@@ -7,15 +7,14 @@ from pathlib import Path
 
 from ..errors import Interrupted, UserError
 from ..signals import stop_signals_as_flag
-from .command import Command, add_set_argument, free_for_file, output_dir
+from .command import Command, free_for_file, output_dir
 from .progress import RunProgress
-from .validate import load
+from .validate import add_scenario_arguments, load
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("scenario", type=Path, help="scenario file (TOML), or an SSP archive or folder")
+    add_scenario_arguments(parser)
     parser.add_argument("--out", type=Path, required=True, help="output folder: result.csv, result.png")
-    add_set_argument(parser)
     parser.add_argument("--no-plot", action="store_true", help="do not write result.png")
 
 

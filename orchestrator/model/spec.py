@@ -72,6 +72,7 @@ class ScenarioSpec:
     experiment: ExperimentSpec | None = None  # None: no [experiment] at all
     record: RecordSpec = RecordSpec()
     problems: tuple[Problem, ...] = ()  # what the front end could not read (reported with the rest)
+    alone: bool = False  # an FMU run on its own: its inputs are not meant to be connected
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from ..model.scenario import (
     experiment_problems,
     record_interval_problem,
 )
-from ..model.spec import ComponentSpec, ScenarioSpec
+from ..model.spec import ComponentSpec, ExperimentSpec, ScenarioSpec
 from ..model.values import suggestion, with_article
 from .variables import check_assignment, connection_type_problem
 
@@ -45,13 +45,14 @@ class _Validator:
 
     def scenario(self, overrides: dict[str, Any]) -> Scenario:
         components = {c.name: c for c in map(self.component, self.spec.components) if c is not None}
-        experiment = self.experiment()
+        experiment = self.experiment(components)
         connections = self.connections(components)
         record, interval = self.record(components, experiment)
         for dotted, value in overrides.items():
             self.override(dotted, value, components)
         if not self.problems:
-            self.unconnected_inputs(components, connections, set(overrides))
+            if not self.spec.alone:
+                self.unconnected_inputs(components, connections, set(overrides))
             self.feedthrough_loops(components, connections)
         self.problems.raise_if_any()
         scenario = Scenario(self.lines.label, self.spec.path, self.spec.description, FrozenMap(components),
@@ -103,17 +104,17 @@ class _Validator:
                 self.problem(key, problem)
 
     # ---- experiment ---------------------------------------------------------------------------
-    def experiment(self) -> Experiment:
+    def experiment(self, components: dict[str, Component]) -> Experiment:
+        """The [experiment] as written; what it leaves out comes from the FMUs' DefaultExperiments
+        where they agree (start defaults to 0)."""
         fallback = Experiment(0.0, 1.0, 1.0)
-        spec = self.spec.experiment
-        if spec is None:
-            self.problem("experiment", "an [experiment] table with `stop` and `step` is needed")
-            return fallback
-        values = {"start": 0.0 if spec.start is None else spec.start, "stop": spec.stop, "step": spec.step,
+        spec = self.spec.experiment or ExperimentSpec()
+        values = {"start": spec.start, "stop": spec.stop, "step": spec.step,
                   "algorithm": spec.algorithm or ALGORITHMS[0]}
-        for key in ("stop", "step"):
+        for key in ("start", "stop", "step"):
             if values[key] is None and not self._reported("experiment", key):
-                self.problem(f"experiment.{key}", "missing (seconds)", "experiment", key)
+                values[key] = self.default_experiment(key, components)
+        values["start"] = 0.0 if values["start"] is None else values["start"]
         if any(v is None for v in values.values()):
             return fallback
         found = experiment_problems(values, None)
@@ -121,6 +122,24 @@ class _Validator:
             self.problem(f"experiment.{key}" if key else "experiment", message, "experiment", key)
         self.experiment_valid = not found
         return fallback if found else Experiment(**values)
+
+    def default_experiment(self, key: str, components: dict[str, Component]) -> float | None:
+        """`key` of the FMUs' DefaultExperiments if they agree; else None and, unless the start
+        (which defaults to 0) or an unreadable FMU is why, a problem."""
+        given = {name: c.model.default_experiment[key] for name, c in components.items()
+                 if key in c.model.default_experiment}
+        if len(set(given.values())) == 1:
+            return next(iter(given.values()))
+        if key == "start" and not given:
+            return None
+        if not given and not self.unreadable:
+            self.problem(f"experiment.{key}", "missing (seconds), and no FMU's DefaultExperiment gives it",
+                         "experiment", key)
+        elif given:
+            told = ", ".join(f"{name} {value:g} s" for name, value in given.items())
+            self.problem(f"experiment.{key}", f"not given, and the FMUs' DefaultExperiments disagree ({told}); "
+                         f"set it in [experiment]", "experiment", key)
+        return None
 
     def _reported(self, *path) -> bool:
         """Whether the front end already reported this key (a value it could not read)."""
