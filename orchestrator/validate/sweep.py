@@ -56,6 +56,7 @@ def regrid(sweep: Sweep, grid: dict[str, Any]) -> Sweep:
 class _SweepValidator:
     def __init__(self, spec: SweepSpec, problems: ProblemList):
         self.spec, self.lines, self.problems = spec, spec.lines, problems
+        self.texts: set[str] = set()  # recorded String variables: no metric takes them
 
     def problem(self, key: str, message: str, *path) -> None:
         self.problems.add(key, message, self.lines.line(*path) if path else None)
@@ -229,6 +230,7 @@ class _SweepValidator:
             self.problem("metrics", "no metrics: give at least one name = { kind = ..., signal = ..., window = ... }",
                          "metrics")
         signals = scenario.recorded_variables() if scenario is not None else None
+        self.texts = {name for name in signals or () if _variable_type(scenario, name) == "String"}
         run_length = scenario.experiment.stop - scenario.experiment.start if scenario is not None else math.inf
         found = []
         for name, spec in table.items():
@@ -291,6 +293,8 @@ class _SweepValidator:
             self.problem(key, f"the name of a recorded variable (instance.variable), got {shown(value)}", *where)
         elif signals is not None and value not in signals:
             self.problem(key, f"'{value}' is not recorded by the scenario{suggestion(value, signals)}", *where)
+        elif value in self.texts:
+            self.problem(key, f"'{value}' is a String; a metric needs a number", *where)
 
     # ---- the variants --------------------------------------------------------------------------
     def variants(self, grid, derive: dict[str, Expression], constants) -> list[Variant]:
@@ -318,3 +322,9 @@ def _is_finite_number(value: Any) -> bool:
         return math.isfinite(value)
     except OverflowError:  # an integer beyond the range of a double
         return False
+
+
+def _variable_type(scenario: Scenario, dotted: str) -> str | None:
+    component, _, name = dotted.partition(".")
+    var = scenario.components[component].model.variables.get(name) if component in scenario.components else None
+    return var.type if var is not None else None

@@ -48,6 +48,8 @@ def variable_value(var: Variable, value: Any) -> tuple[str | None, Any]:
         problem, value = _enumeration(var, value)
         if problem:
             return problem, None
+    if var.type in ("Integer", "Enumeration") and isinstance(value, float) and value.is_integer():
+        value = int(value)  # a sweep's grid holds floats
     problem, typed = typed_value(var.type, value)
     if problem:
         return problem, None

@@ -121,3 +121,22 @@ def test_inputs_given_a_value_are_not_warned_about_whatever_their_type(c_fmus, t
     loud = scenario(tmp_path, {"tp": (fmu, {"real_in": 1.0})}, overrides={"tp.int_in": 2})
     assert [w.split(": input ")[1].split(" ")[0] for w in loud.warnings] == ["tp.bool_in", "tp.string_in",
                                                                              "tp.enum_in"]
+
+
+def test_a_sweep_varies_an_integer_and_measures_an_integer_output(c_fmus, tmp_path):
+    from orchestrator.sweep import load_sweep, run_sweep
+    from tests.fixtures.c_fmus.scenarios import scenario_text
+
+    (tmp_path / "s.toml").write_text(scenario_text({"tp": (c_fmus["TypesPassThrough"], {})}))
+    sweep = tmp_path / "sweep.toml"
+    metric = '{{ kind = "mean_abs", signal = "tp.{}_out", window = 0.5, frequency = 2.0 }}'
+    sweep.write_text(f'scenario = "s.toml"\n[vary]\n"tp.int_in" = [-3, 4]\n[metrics]\n'
+                     f'size = {metric.format("int")}\n')
+    (tmp_path / "out").mkdir()
+    summary = run_sweep(load_sweep(sweep), tmp_path / "out", workers=1, progress=False)
+    assert [(row["tp.int_in"], row["status"], float(row["size"])) for row in summary.rows] == [
+        (-3, "ok", 3.0), (4, "ok", 4.0)]
+    sweep.write_text(f'scenario = "s.toml"\n[vary]\n"tp.int_in" = [1]\n[metrics]\ntext = {metric.format("string")}\n')
+    with pytest.raises(ScenarioError, match=r"metrics\.text\.signal: 'tp\.string_out' is a String; a metric needs a "
+                                            r"number"):
+        load_sweep(sweep)

@@ -37,6 +37,8 @@ def test_bounds_of_reals_and_integers_and_the_int32_range():
     assert variable_value(integer, 2**31 - 1) == (None, 2**31 - 1)
     assert variable_value(integer, -(2**31)) == (None, -(2**31))
     assert "outside the Int32 range" in variable_value(integer, -(2**31) - 1)[0]
+    assert variable_value(integer, 3.0) == (None, 3)  # a sweep's grid holds floats
+    assert variable_value(integer, 3.5)[0] == "must be an integer, got 3.5"
 
 
 def test_enumerations_take_item_names_or_values():
