@@ -1,7 +1,7 @@
 """A validated scenario: frozen objects that the master runs and the writers export.
 
 Changes are made to the objects (`with_overrides`, `with_experiment`), checked by the same rules
-as a file's values (validate.variables.check_assignment, `experiment_problems`), and never by re-reading a file.
+as a file's values (`check_assignment`, `experiment_problems`), and never by re-reading a file.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from .frozen import FrozenMap
 from .keys import ALGORITHMS
 from .problems import ProblemList
 from .values import suggestion
+from .variables import check_assignment
 
 STEP_TOLERANCE = 1e-9  # relative: how close (stop - start)/step must be to a whole number
 TIME_RESOLUTION = 1e-6  # the spacing of doubles near the run's times, relative to the step, at most
@@ -71,8 +72,6 @@ class Scenario:
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
         """The same scenario with more values set (`instance.name` -> value), each checked like a
         file's value; a ScenarioError lists every refused one."""
-        from ..validate.variables import check_assignment  # the validator's rules, for values set later
-
         if not overrides:
             return self
         problems = ProblemList(self.label)

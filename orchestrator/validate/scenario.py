@@ -22,7 +22,7 @@ from ..model.scenario import (
 )
 from ..model.spec import ComponentSpec, ExperimentSpec, ScenarioSpec
 from ..model.values import suggestion, with_article
-from .variables import check_assignment, connection_type_problem
+from ..model.variables import check_assignment, connection_type_problem
 
 
 def validate_scenario(spec: ScenarioSpec, overrides: Mapping[str, Any] | None = None) -> Scenario:

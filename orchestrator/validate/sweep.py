@@ -17,12 +17,12 @@ from ..model.problems import ProblemList
 from ..model.scenario import Experiment, Scenario, experiment_problems
 from ..model.spec import SweepSpec
 from ..model.values import shown, suggestion
+from ..model.variables import check_assignment, start_value_problem
 from ..sweep.expressions import CONSTANTS, Expression, ExpressionError
 from ..sweep.metric_kinds import KINDS, METRIC_KEYS
 from ..sweep.spec import Metric, Sweep, Variant
 from .names import DOTTED, IDENTIFIER
 from .scenario import validate_scenario
-from .variables import check_assignment, start_value_problem
 
 MAX_VARIANTS = 1_000_000  # a grid of more variants is refused before it is built
 

@@ -124,7 +124,8 @@ def test_inputs_given_a_value_are_not_warned_about_whatever_their_type(c_fmus, t
 
 
 def test_a_sweep_varies_an_integer_and_measures_an_integer_output(c_fmus, tmp_path):
-    from orchestrator.sweep import load_sweep, run_sweep
+    from orchestrator.loading import load_sweep
+    from orchestrator.sweep import run_sweep
     from tests.fixtures.c_fmus.scenarios import scenario_text
 
     (tmp_path / "s.toml").write_text(scenario_text({"tp": (c_fmus["TypesPassThrough"], {})}))

@@ -1,4 +1,4 @@
-"""The FMI 2.0 rules on what a scenario may set and connect (validate/variables.py), on variables
+"""The FMI 2.0 rules on what a scenario may set and connect (model/variables.py), on variables
 as a modelDescription declares them."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from orchestrator.model.fmu import Variable
-from orchestrator.validate.variables import connection_type_problem, start_value_problem, variable_value
+from orchestrator.model.variables import connection_type_problem, start_value_problem, variable_value
 
 
 def var(causality="output", variability="continuous", initial="calculated", type_="Real", **more) -> Variable:

@@ -1,13 +1,14 @@
 """What may be set on an FMU variable, and which values it takes: the FMI 2.0 rules on causality,
 variability and `initial`, the type of each value, the Int32 range, Enumeration items, min/max,
-and which variables a connection may join. Every message names the rule it applies."""
+and which variables a connection may join. Every message names the rule it applies. The
+validator applies them to files, Scenario.with_overrides to values set later."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from ..model.fmu import ModelInfo, Variable
-from ..model.values import shown, suggestion, typed_value, with_article
+from .fmu import ModelInfo, Variable
+from .values import shown, suggestion, typed_value, with_article
 
 INT32 = (-(2**31), 2**31 - 1)
 START_RULE = ('FMI 2.0 (section 4.2.4) allows a start value only on an input or on a variable with '
