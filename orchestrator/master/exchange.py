@@ -21,13 +21,14 @@ class Calls:
         self.calls, self.function = calls, calls[0][0]
 
     def __call__(self) -> int:
-        worst = Status.OK
+        worst = 0  # fmi2OK
         for function, call in self.calls:
             status = call()
-            if status > Status.WARNING:
-                self.function = function
-                return status
-            worst = max(worst, status)
+            if status:
+                if status > Status.WARNING:
+                    self.function = function
+                    return status
+                worst = status
         return worst
 
 

@@ -23,7 +23,7 @@ class Recorder:
         self.numbers = {kind: (b.array, np.empty((rows, b.size), dtype=b.array.dtype))
                         for kind, b in exchange.buffers.items() if kind in ("Integer", "Boolean")}
         self.strings = exchange.buffers.get("String")
-        self.string_rows: list[list[str]] = []
+        self.string_rows: list[list[bytes | None]] = []
         if self.numbers or self.strings is not None:
             self.record = self._record_all
 
@@ -35,7 +35,7 @@ class Recorder:
         for source, data in self.numbers.values():
             data[self.rows] = source
         if self.strings is not None:
-            self.string_rows.append(self.strings.texts())
+            self.string_rows.append(self.strings.values[: self.strings.size])  # bytes copies, decoded at the end
         self.data[self.rows] = self.source
         self.rows += 1
 
@@ -57,7 +57,8 @@ class Recorder:
                 table[:, column] = self.data[: self.rows, k]
             elif kind == "String":
                 table[:, column] = np.nan
-                strings[name] = [row[k] for row in self.string_rows[: self.rows]]
+                rows = self.string_rows[: self.rows]
+                strings[name] = [(row[k] or b"").decode("utf-8", errors="replace") for row in rows]
             else:
                 table[:, column] = self.numbers[kind][1][: self.rows, k]
         types = ("Real", *(exchange.types[name] for name in recorded))
