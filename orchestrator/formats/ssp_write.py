@@ -88,6 +88,9 @@ def _ssd_tree(scenario: Scenario, resources: dict[Path, str], name: str) -> etre
     if scenario.connections:
         connections = etree.SubElement(system, qualified("ssd", "Connections"))
         for c in scenario.connections:
+            kind = scenario.components[c.source].model.variables[c.output].type
+            if kind not in TYPES:  # its connectors would be missing: say so rather than write a dangling one
+                raise UserError(f'connection "{c}": {kind} connections are not supported by SSP export')
             etree.SubElement(connections, qualified("ssd", "Connection"), startElement=c.source,
                              startConnector=c.output, endElement=c.target, endConnector=c.input)
     root.append(_default_experiment(scenario))
