@@ -58,4 +58,4 @@ def main(args) -> int:
     return 0
 
 
-COMMAND = Command("run", "run a scenario: DIR/result.csv and DIR/result.png", add_arguments, main)
+COMMAND = Command("run", "run a scenario (or one FMU alone): DIR/result.csv and DIR/result.png", add_arguments, main)

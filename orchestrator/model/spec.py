@@ -57,7 +57,7 @@ class ExperimentSpec:
 
 @dataclass(frozen=True)
 class RecordSpec:
-    variables: tuple[str, ...] | None = None  # None: every Real output
+    variables: tuple[str, ...] | None = None  # None: every output
     interval: float | None = None
 
 
