@@ -30,12 +30,3 @@ class TypedBuffer:
     def slice(self, offset: int, count: int):
         """A view of `count` values from `offset`, for an FMI call that fills part of the buffer."""
         return (self.c_type * count).from_buffer(self.values, offset * ctypes.sizeof(self.c_type))
-
-    def texts(self) -> list[str]:
-        """A String buffer's values, decoded (None, an FMU's null pointer, reads as "")."""
-        return [(v or b"").decode("utf-8", errors="replace") for v in self.values[: self.size]]
-
-
-class RealBuffer(TypedBuffer):
-    def __init__(self, size: int):
-        super().__init__("Real", size)

@@ -1,7 +1,7 @@
 """One co-simulation instance of an FMU: unzip, instantiate, set up, step, free.
 
 Every failing call raises an FmiError naming function, status, instance and time. For the
-master's per-step path it hands out prebound bare ctypes calls (`real_reader`, `real_writer`,
+master's per-step path it hands out prebound bare ctypes calls (`reader`, `writer`,
 `stepper`) that return the status; the master compares it with `Status.WARNING`.
 """
 
@@ -154,11 +154,6 @@ class FmuInstance:
         """A call `() -> status` that sets the variables `names` of one buffer kind from `buffer`."""
         return partial(self._raw[SETTERS[kind]], self._slave.component, self._references(names), len(names), buffer)
 
-    def real_reader(self, names: list[str], buffer) -> partial:
-        return self.reader("Real", names, buffer)
-
-    def real_writer(self, names: list[str], buffer) -> partial:
-        return self.writer("Real", names, buffer)
 
     def stepper(self) -> partial:
         """A call `(t, h, noSetFMUStatePriorToCurrentPoint) -> status` (fmi2DoStep)."""
