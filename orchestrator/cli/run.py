@@ -1,4 +1,4 @@
-"""`orchestrator run SCENARIO --out DIR [--set k=v ...] [--format csv,mat] [--no-plot]`:
+"""`orchestrator run SCENARIO|X.fmu --out DIR [--set k=v ...] [--stop S] [--format csv,mat] [--no-plot]`:
 DIR/result.csv and/or DIR/result.mat, DIR/result.png, and DIR/result.json (what ran, how it ended)."""
 
 from __future__ import annotations
@@ -10,17 +10,16 @@ from pathlib import Path
 
 from ..errors import Interrupted, OrchestratorError, UserError
 from ..signals import stop_signals_as_flag
-from .command import Command, add_set_argument, free_for_file, output_dir, print_warnings
+from .command import Command, free_for_file, output_dir, print_warnings
 from .progress import RunProgress
-from .validate import load
+from .validate import add_scenario_arguments, load
 
 METADATA = "result.json"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("scenario", type=Path, help="scenario file (TOML), or an SSP archive or folder")
+    add_scenario_arguments(parser)
     parser.add_argument("--out", type=Path, required=True, help="output folder: result.csv, result.png, result.json")
-    add_set_argument(parser)
     parser.add_argument("--format", default="csv", metavar="csv,mat",
                         help="result files: csv (result.csv, the default), mat (result.mat, Dymola format), or both")
     parser.add_argument("--no-plot", action="store_true", help="do not write result.png")
@@ -60,6 +59,11 @@ def main(args) -> int:
         raise result.stopped
     if interrupted:
         raise late
+    if result.ended_by is not None:
+        print(result.ended_by)
+        print(f"wrote {wrote}: {len(result)} rows up to t = {result.ended_by.time:g} s "
+              f"in {metadata.simulation_s:.2f} s")
+        return 0
     print(f"wrote {wrote}: {len(result)} rows, {scenario.experiment.n_steps} steps in {metadata.simulation_s:.2f} s")
     return 0
 
@@ -104,5 +108,5 @@ class _Metadata:
             raise UserError(f"{self.out / METADATA}: cannot write: {exc.strerror or exc}") from None
 
 
-COMMAND = Command("run", "run a scenario: DIR/result.csv (or .mat), DIR/result.png, DIR/result.json", add_arguments,
-                  main)
+COMMAND = Command("run", "run a scenario (or one FMU alone): DIR/result.csv (or .mat), DIR/result.png, "
+                         "DIR/result.json", add_arguments, main)

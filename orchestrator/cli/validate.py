@@ -9,17 +9,28 @@ from .command import Command, add_set_argument, print_warnings
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("scenario", type=Path, help="scenario file (TOML), an SSP archive or folder, or a sweep file")
-    add_set_argument(parser)
+    add_scenario_arguments(parser)
+
+
+def add_scenario_arguments(parser) -> None:
+    parser.add_argument("scenario", type=Path,
+                        help="scenario file (TOML), an SSP archive or folder, an FMU to run alone, or (validate "
+                             "only) a sweep file")
+    add_set_argument(parser, "set a parameter or start value (of an FMU alone: NAME=VALUE)")
+    for key, what in (("start", "start time"), ("stop", "stop time"), ("step", "communication step")):
+        parser.add_argument(f"--{key}", type=float, metavar="SECONDS",
+                            help=f"{what}, instead of the scenario's or the FMUs' DefaultExperiment")
 
 
 def load(args):
-    """The scenario of `args.scenario` with `args.set` applied; warnings printed."""
+    """The scenario of `args.scenario` with `args.set` and the experiment options applied;
+    warnings printed."""
     from ..formats.overrides import parse_assignments
     from ..loading import load_scenario
 
     overrides = parse_assignments(args.set)
-    scenario = load_scenario(args.scenario, overrides)
+    experiment = {key: value for key in ("start", "stop", "step") if (value := getattr(args, key, None)) is not None}
+    scenario = load_scenario(args.scenario, overrides, experiment)
     print_warnings(scenario.warnings)
     return scenario
 
@@ -42,8 +53,9 @@ def _validate_sweep(args) -> int:
     from ..errors import UserError
     from ..loading import load_sweep
 
-    if args.set:
-        raise UserError("--set applies to scenarios; a sweep sets its values in [vary], [derive] and [constants]")
+    if args.set or any(getattr(args, key, None) is not None for key in ("start", "stop", "step")):
+        raise UserError("--set, --start, --stop and --step apply to scenarios; a sweep sets its values in [vary], "
+                        "[derive], [constants] and [experiment]")
     sweep = load_sweep(args.scenario)
     print_warnings(sweep.scenario.warnings)
     print(f"ok: {args.scenario}: {len(sweep.variants)} variants of {sweep.scenario.path.name}, "

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 
@@ -16,6 +16,11 @@ class Variable:
     description: str
     start: str | None  # as written in modelDescription.xml
     unit: str = ""  # its own or its declared type's; "" when none
+    initial: str | None = None  # "exact", "approx", "calculated" (FMI 2.0 defaults filled in), None for inputs
+    minimum: str | None = None  # as written (own attribute, else the declared type's)
+    maximum: str | None = None
+    items: tuple[tuple[str, int], ...] = ()  # an Enumeration's (name, value) items, in declared order
+    declared_type: str | None = None
 
 
 @dataclass(frozen=True)
@@ -28,6 +33,8 @@ class ModelInfo:
     co_simulation: bool
     variables: dict[str, Variable]
     feedthrough: dict[str, frozenset[str]]  # output -> inputs it depends on directly
+    default_experiment: dict[str, float] = field(default_factory=dict)  # start/stop/step the FMU gives
+    generation_tool: str = ""
 
     def with_causality(self, *causalities: str) -> list[str]:
         return [v.name for v in self.variables.values() if v.causality in causalities]

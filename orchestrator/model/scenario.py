@@ -16,9 +16,10 @@ from typing import Any
 
 from .fmu import ModelInfo
 from .frozen import FrozenMap
-from .keys import ALGORITHMS, SETTABLE_CAUSALITIES
+from .keys import ALGORITHMS
 from .problems import ProblemList
-from .values import suggestion, typed_value, with_article
+from .values import suggestion
+from .variables import check_assignment
 
 STEP_TOLERANCE = 1e-9  # relative: how close (stop - start)/step must be to a whole number
 TIME_RESOLUTION = 1e-6  # the spacing of doubles near the run's times, relative to the step, at most
@@ -64,7 +65,7 @@ class Scenario:
     components: FrozenMap  # name -> Component, in the order declared
     connections: tuple[Connection, ...]
     experiment: Experiment
-    record: tuple[str, ...] | None  # None: every Real output of every component
+    record: tuple[str, ...] | None  # None: every output of every component
     record_interval: float | None  # None: every communication step
     warnings: tuple[str, ...] = ()
     overrides: FrozenMap = field(default_factory=FrozenMap, repr=False)  # what with_overrides set, in order
@@ -112,20 +113,7 @@ class Scenario:
         if self.record is not None:
             return list(self.record)
         return [f"{c.name}.{v.name}" for c in self.components.values()
-                for v in c.model.variables.values() if v.causality == "output" and v.type == "Real"]
-
-
-def check_assignment(component: str, model: ModelInfo, name: str, value: Any) -> tuple[str | None, Any]:
-    """(problem or None, the value typed for its setter) of `component.name = value`."""
-    var = model.variables.get(name)
-    if var is None:
-        hint = suggestion(name, model.with_causality(*SETTABLE_CAUSALITIES), f"{component}.")
-        return f"{component} has no parameter or input '{name}'{hint}", None
-    if var.causality not in SETTABLE_CAUSALITIES or var.variability == "constant":
-        what = "a constant" if var.variability == "constant" else with_article(var.causality)
-        return f"{component}.{name} is {what}; only parameters and inputs can be set", None
-    problem, typed = typed_value(var.type, value)
-    return (f"{component}.{name} ({var.type}) {problem}", None) if problem else (None, typed)
+                for v in c.model.variables.values() if v.causality == "output"]
 
 
 def experiment_problems(values: Mapping[str, Any], record_interval: float | None) -> list[tuple[str, str]]:

@@ -3,22 +3,41 @@
 from __future__ import annotations
 
 import csv
+import io
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import SimulationStopped
 
+INTEGER_TYPES = ("Integer", "Enumeration", "Boolean")  # written as integers (Booleans 0/1)
+
+
+@dataclass(frozen=True)
+class EndedBy:
+    """An FMU that ended the run itself (fmi2Discard with fmi2Terminated true), and when."""
+
+    instance: str
+    time: float  # its fmi2LastSuccessfulTime
+
+    def __str__(self) -> str:
+        return f"{self.instance} ended the run at t = {self.time:.6g} s (the FMU requested termination)"
+
 
 @dataclass
 class Result:
     columns: list[str]  # "time" first
-    data: np.ndarray  # rows x columns; row 0 is the state after initialization
+    data: np.ndarray  # rows x columns, as doubles (Integer, Enumeration and Boolean exact; NaN for Strings)
     stopped: SimulationStopped | None = None
+    types: tuple[str, ...] | None = None  # the FMI type of each column; None: all Real
+    strings: dict[str, list[str]] = field(default_factory=dict)  # the values of String columns
+    ended_by: EndedBy | None = None  # a normal end before the stop time, asked for by an FMU
 
     def __getitem__(self, column: str) -> np.ndarray:
+        if column in self.strings:
+            return np.array(self.strings[column], dtype=object)
         try:
             return self.data[:, self.columns.index(column)]
         except ValueError:
@@ -31,24 +50,45 @@ class Result:
     def __len__(self) -> int:
         return len(self.data)
 
+    def column_type(self, column: str) -> str:
+        return "Real" if self.types is None else self.types[self.columns.index(column)]
+
     def to_csv(self, path: str | Path) -> Path:
         """Write atomically (a reader never sees a half-written file), every value exactly (see
-        `csv_writer`)."""
+        `csv_writer`): Reals round-tripping, integers as integers, Booleans 0/1, Strings quoted."""
         from .csv_writer import write_csv  # its tables are built on import: not before a run's first step
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        return write_csv(path, self.columns, self.data)
+        if self.types is None and not self.strings:
+            return write_csv(path, self.columns, self.data)
+        return write_csv(path, self.columns, [self._typed_column(c) for c in range(len(self.columns))])
+
+    def _typed_column(self, index: int) -> np.ndarray:
+        name, kind = self.columns[index], self.column_type(self.columns[index])
+        if self.strings and name in self.strings:
+            return np.array(self.strings[name], dtype=object)
+        values = self.data[:, index]
+        if kind == "Boolean":
+            return values != 0
+        return values.astype(np.int64) if kind in INTEGER_TYPES else values
 
 
 def read_csv(path: str | Path) -> Result:
-    """A Result from a result.csv written by `Result.to_csv` (numbers only; values bit for bit)."""
+    """A Result from a result.csv written by `Result.to_csv` (values bit for bit; quoted columns
+    are String columns)."""
     path = Path(path)
     with path.open(encoding="utf-8", newline="") as source:
         columns = next(csv.reader(source), None)
         if not columns:
             raise ValueError(f"{path}: no header line")
+        body = source.read()
+    if '"' not in body:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # "input contained no data": a header-only file
-            data = np.loadtxt(source, delimiter=",", ndmin=2, comments=None)
-    return Result(columns, data.reshape(-1, len(columns)))
+            data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2, comments=None)
+        return Result(columns, data.reshape(-1, len(columns)))
+    rows = list(csv.reader(io.StringIO(body), quoting=csv.QUOTE_NONNUMERIC))  # unquoted fields read as floats
+    data = np.array([[v if isinstance(v, float) else np.nan for v in row] for row in rows]).reshape(-1, len(columns))
+    strings = {columns[c]: [row[c] for row in rows] for c in range(len(columns)) if rows and isinstance(rows[0][c], str)}
+    return Result(columns, data, strings=strings)

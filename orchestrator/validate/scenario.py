@@ -17,13 +17,13 @@ from ..model.scenario import (
     Connection,
     Experiment,
     Scenario,
-    check_assignment,
     experiment_problems,
     record_interval_problem,
     table_problem,
 )
-from ..model.spec import ComponentSpec, ScenarioSpec
+from ..model.spec import ComponentSpec, ExperimentSpec, ScenarioSpec
 from ..model.values import suggestion, with_article
+from ..model.variables import check_assignment, connection_type_problem
 
 
 def validate_scenario(spec: ScenarioSpec, overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -46,13 +46,14 @@ class _Validator:
 
     def scenario(self, overrides: dict[str, Any]) -> Scenario:
         components = {c.name: c for c in map(self.component, self.spec.components) if c is not None}
-        experiment = self.experiment()
+        experiment = self.experiment(components)
         connections = self.connections(components)
         record, interval = self.record(components, experiment)
         for dotted, value in overrides.items():
             self.override(dotted, value, components)
         if not self.problems:
-            self.unconnected_inputs(components, connections)
+            if not self.spec.alone:
+                self.unconnected_inputs(components, connections, set(overrides))
             self.feedthrough_loops(components, connections)
         self.problems.raise_if_any()
         scenario = Scenario(self.lines.label, self.spec.path, self.spec.description, FrozenMap(components),
@@ -107,17 +108,17 @@ class _Validator:
                 self.problem(key, problem)
 
     # ---- experiment ---------------------------------------------------------------------------
-    def experiment(self) -> Experiment:
+    def experiment(self, components: dict[str, Component]) -> Experiment:
+        """The [experiment] as written; what it leaves out comes from the FMUs' DefaultExperiments
+        where they agree (start defaults to 0)."""
         fallback = Experiment(0.0, 1.0, 1.0)
-        spec = self.spec.experiment
-        if spec is None:
-            self.problem("experiment", "an [experiment] table with `stop` and `step` is needed")
-            return fallback
-        values = {"start": 0.0 if spec.start is None else spec.start, "stop": spec.stop, "step": spec.step,
+        spec = self.spec.experiment or ExperimentSpec()
+        values = {"start": spec.start, "stop": spec.stop, "step": spec.step,
                   "algorithm": spec.algorithm or ALGORITHMS[0]}
-        for key in ("stop", "step"):
+        for key in ("start", "stop", "step"):
             if values[key] is None and not self._reported("experiment", key):
-                self.problem(f"experiment.{key}", "missing (seconds)", "experiment", key)
+                values[key] = self.default_experiment(key, components)
+        values["start"] = 0.0 if values["start"] is None else values["start"]
         if any(v is None for v in values.values()):
             return fallback
         found = experiment_problems(values, None)
@@ -125,6 +126,24 @@ class _Validator:
             self.problem(f"experiment.{key}" if key else "experiment", message, "experiment", key)
         self.experiment_valid = not found
         return fallback if found else Experiment(**values)
+
+    def default_experiment(self, key: str, components: dict[str, Component]) -> float | None:
+        """`key` of the FMUs' DefaultExperiments if they agree; else None and, unless the start
+        (which defaults to 0) or an unreadable FMU is why, a problem."""
+        given = {name: c.model.default_experiment[key] for name, c in components.items()
+                 if key in c.model.default_experiment}
+        if len(set(given.values())) == 1:
+            return next(iter(given.values()))
+        if key == "start" and not given:
+            return None
+        if not given and not self.unreadable:
+            self.problem(f"experiment.{key}", "missing (seconds), and no FMU's DefaultExperiment gives it",
+                         "experiment", key)
+        elif given:
+            told = ", ".join(f"{name} {value:g} s" for name, value in given.items())
+            self.problem(f"experiment.{key}", f"not given, and the FMUs' DefaultExperiments disagree ({told}); "
+                         f"set it in [experiment]", "experiment", key)
+        return None
 
     def _reported(self, *path) -> bool:
         """Whether the front end already reported this key (a value it could not read)."""
@@ -139,7 +158,9 @@ class _Validator:
             ok = self.endpoint(text, components, connection.source, connection.output, "output", where)
             ok &= self.endpoint(text, components, connection.target, connection.input, "input", where)
             target = f"{connection.target}.{connection.input}"
-            if ok and target in fed:
+            if ok and (problem := self.types(connection, components)):
+                self.problem(f'connections: "{text}"', problem, *where)
+            elif ok and target in fed:
                 first, first_line = fed[target]
                 self.problem("connections", f'"{text}": {target} is fed twice (also by "{first}"'
                              f'{f" on line {first_line}" if first_line else ""})', *where)
@@ -167,21 +188,28 @@ class _Validator:
             self.problem(key, f"{component}.{name} is {with_article(var.causality)}; a connection must {direction}",
                          *where)
             return False
-        if var.type != "Real":
-            self.problem(key, f"{component}.{name} is {var.type}; only Real variables can be connected", *where)
-            return False
         return True
 
-    def unconnected_inputs(self, components: dict[str, Component], connections: list[Connection]) -> None:
+    @staticmethod
+    def types(connection: Connection, components: dict[str, Component]) -> str | None:
+        output = components[connection.source].model.variables[connection.output]
+        input_ = components[connection.target].model.variables[connection.input]
+        return connection_type_problem(f"{connection.source}.{connection.output}", output,
+                                       f"{connection.target}.{connection.input}", input_)
+
+    def unconnected_inputs(self, components: dict[str, Component], connections: list[Connection],
+                           overridden: set[str]) -> None:
+        """A warning for each input neither connected nor given a value (by the file or --set)."""
         fed = {(c.target, c.input) for c in connections}
         for c in components.values():
             for name in c.model.with_causality("input"):
-                if (c.name, name) not in fed:
-                    start = c.parameters.get(name, c.model.variables[name].start)
+                given = name in c.parameters or f"{c.name}.{name}" in overridden
+                if (c.name, name) not in fed and not given:
+                    start = c.model.variables[name].start
                     line = self.lines.line("components", c.name)
                     where = f"{self.lines.label}:{line}" if line else self.lines.label
                     self.warnings.append(f"{where}: components.{c.name}: input {c.name}.{name} is not connected; "
-                                         f"its start value {start} is used")
+                                         f"its start value {start} is used (give it a value to say so)")
 
     def feedthrough_loops(self, components: dict[str, Component], connections: list[Connection]) -> None:
         cycle = feedthrough_cycle(components, connections)
@@ -216,5 +244,3 @@ class _Validator:
         if var is None:
             hint = suggestion(name, model.variables, f"{component}.")
             self.problem("record.variables", f"{component} has no variable '{name}'{hint}", *where)
-        elif var.type != "Real":
-            self.problem("record.variables", f"{dotted} is {var.type}; only Real variables are recorded", *where)

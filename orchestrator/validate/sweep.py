@@ -13,11 +13,11 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..formats.scenario_file import read_scenario_spec
-from ..model.keys import SETTABLE_CAUSALITIES
 from ..model.problems import ProblemList
-from ..model.scenario import Experiment, Scenario, check_assignment, experiment_problems
+from ..model.scenario import Experiment, Scenario, experiment_problems
 from ..model.spec import SweepSpec
 from ..model.values import shown, suggestion
+from ..model.variables import check_assignment, start_value_problem
 from ..sweep.expressions import CONSTANTS, Expression, ExpressionError
 from ..sweep.metric_kinds import KINDS, METRIC_KEYS
 from ..sweep.spec import Metric, Sweep, Variant
@@ -56,6 +56,7 @@ def regrid(sweep: Sweep, grid: dict[str, Any]) -> Sweep:
 class _SweepValidator:
     def __init__(self, spec: SweepSpec, problems: ProblemList):
         self.spec, self.lines, self.problems = spec, spec.lines, problems
+        self.texts: set[str] = set()  # recorded String variables: no metric takes them
 
     def problem(self, key: str, message: str, *path) -> None:
         self.problems.add(key, message, self.lines.line(*path) if path else None)
@@ -213,7 +214,7 @@ class _SweepValidator:
                 continue
             model = scenario.components[component].model
             var = model.variables.get(variable)
-            if var is None or var.causality not in SETTABLE_CAUSALITIES or var.variability == "constant":
+            if var is None or start_value_problem(component, var):
                 self.problem(key, check_assignment(component, model, variable, None)[0], *where)
                 continue
             for variant in variants:
@@ -229,6 +230,7 @@ class _SweepValidator:
             self.problem("metrics", "no metrics: give at least one name = { kind = ..., signal = ..., window = ... }",
                          "metrics")
         signals = scenario.recorded_variables() if scenario is not None else None
+        self.texts = {name for name in signals or () if _variable_type(scenario, name) == "String"}
         run_length = scenario.experiment.stop - scenario.experiment.start if scenario is not None else math.inf
         found = []
         for name, spec in table.items():
@@ -291,6 +293,8 @@ class _SweepValidator:
             self.problem(key, f"the name of a recorded variable (instance.variable), got {shown(value)}", *where)
         elif signals is not None and value not in signals:
             self.problem(key, f"'{value}' is not recorded by the scenario{suggestion(value, signals)}", *where)
+        elif value in self.texts:
+            self.problem(key, f"'{value}' is a String; a metric needs a number", *where)
 
     # ---- the variants --------------------------------------------------------------------------
     def variants(self, grid, derive: dict[str, Expression], constants) -> list[Variant]:
@@ -318,3 +322,9 @@ def _is_finite_number(value: Any) -> bool:
         return math.isfinite(value)
     except OverflowError:  # an integer beyond the range of a double
         return False
+
+
+def _variable_type(scenario: Scenario, dotted: str) -> str | None:
+    component, _, name = dotted.partition(".")
+    var = scenario.components[component].model.variables.get(name) if component in scenario.components else None
+    return var.type if var is not None else None
