@@ -16,7 +16,7 @@ from pythonfmu_block_support import refuse, register_parameters
 PARAMETERS = (  # name, default, description with unit
     ("k", math.sqrt(2.0), "static gain [1] (unit of y per unit of u)"),
     ("T", 1.0 / (7.0 * math.pi), "time constant [s]"),
-    ("y_start", 0.0, "output at the start time [rad] (unit of y)"),
+    ("y_start", 0.0, "output at the start time, in the unit of y"),
 )
 
 
@@ -30,10 +30,10 @@ class FirstOrder(Fmi2Slave):
         register_parameters(self, PARAMETERS)
         self.u = 0.0
         self.register_variable(Real("u", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                    description="input, held over each step [rad] (unit of u)"))
+                                    description="input, held over each step (no unit)"))
         self.y = self.y_start
         self.register_variable(Real("y", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                    initial=Fmi2Initial.exact, description="lagged output [rad] (unit of y)"))
+                                    initial=Fmi2Initial.exact, description="lagged output (no unit)"))
 
     def exit_initialization_mode(self):
         problems = lag_problems(self.k, self.T, self.y_start)

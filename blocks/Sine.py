@@ -11,10 +11,10 @@ from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, 
 from pythonfmu_block_support import refuse, register_parameters
 
 PARAMETERS = (  # name, default, description with unit
-    ("amplitude", 3e-5, "amplitude of the sine [N.m] (unit of y)"),
+    ("amplitude", 3e-5, "amplitude of the sine, in the unit of y (N.m to drive the swimmer)"),
     ("f", 2.0, "frequency [Hz]"),
     ("phase", 0.0, "phase at t = startTime [rad]"),
-    ("offset", 0.0, "offset added to the output [N.m] (unit of y)"),
+    ("offset", 0.0, "offset added to the output, in the unit of y"),
     ("startTime", 0.0, "output is the offset before this time [s]"),
 )
 
@@ -29,7 +29,7 @@ class Sine(Fmi2Slave):
         register_parameters(self, PARAMETERS)
         self.y = 0.0
         self.register_variable(Real("y", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                    initial=Fmi2Initial.exact, description="sine output [N.m] (unit of amplitude)"))
+                                    initial=Fmi2Initial.exact, description="sine output (no unit declared)"))
         self._start_time = 0.0
         self._omega = 2.0 * math.pi * self.f
 

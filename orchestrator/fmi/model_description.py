@@ -9,7 +9,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from ..model.fmu import ModelInfo, Variable
+from ..model.fmu import ModelInfo, UnitInfo, Variable
 
 MAX_DESCRIPTION_BYTES = 64 * 2**20  # an unpacked modelDescription.xml larger than this is refused
 
@@ -52,7 +52,28 @@ def _read_model_info(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
         feedthrough[unknown.variable.name] = inputs if deps is None else frozenset(d.name for d in deps) & inputs
     cs = md.coSimulation
     return ModelInfo(path, md.guid, cs.modelIdentifier if cs else "", cs is not None, variables, feedthrough,
-                     _default_experiment(md.defaultExperiment), md.generationTool or "")
+                     _default_experiment(md.defaultExperiment), md.generationTool or "", _units(md))
+
+
+BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _units(md) -> dict[str, UnitInfo]:
+    """The UnitDefinitions (a unit without a BaseUnit is left out: its dimension is unknown)."""
+    units = {}
+    for unit in getattr(md, "unitDefinitions", None) or ():
+        base = getattr(unit, "baseUnit", None)
+        if base is None or not unit.name:
+            continue
+        try:
+            exponents = tuple(int(getattr(base, name, 0) or 0) for name in BASE_UNITS)
+            factor, offset = float(getattr(base, "factor", 1.0) or 1.0), float(getattr(base, "offset", 0.0) or 0.0)
+        except (TypeError, ValueError):
+            raise ModelFileError(f"unit {unit.name}: a BaseUnit with a value that is not a number") from None
+        if not (math.isfinite(factor) and math.isfinite(offset) and factor != 0):
+            raise ModelFileError(f"unit {unit.name}: BaseUnit factor {factor} / offset {offset} unusable")
+        units[unit.name] = UnitInfo(exponents, factor, offset)
+    return units
 
 
 def _variable(v) -> Variable:

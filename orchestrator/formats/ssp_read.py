@@ -9,6 +9,7 @@ the experiment from DefaultExperiment and its annotations. Everything else is re
 
 from __future__ import annotations
 
+import math
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -192,13 +193,31 @@ class _SsdReader:
             text = f"{start}.{node.get('startConnector')} -> {end}.{node.get('endConnector')}"
             if not start or not end:
                 self.problem(node, "connections to the system's own connectors are not supported")
-            elif any(etree.QName(child).localname.endswith("Transformation") for child in node):
-                self.problem(node, f"connection {text}: transformations are not supported")
-            else:
-                connection = Connection(start, node.get("startConnector"), end, node.get("endConnector"))
+            elif (transform := self.transformation(node, text)) is not None:
+                connection = Connection(start, node.get("startConnector"), end, node.get("endConnector"), *transform)
                 self.lines[("connections", len(found))] = node.sourceline
                 found.append(ConnectionSpec(connection, text, len(found)))
         return found
+
+    def transformation(self, node, text: str) -> tuple[float, float] | None:
+        """(factor, offset) of the connection: a LinearTransformation, or none; None after a problem."""
+        transforms = [child for child in node if etree.QName(child).localname.endswith("Transformation")]
+        if not transforms:
+            return 1.0, 0.0
+        if len(transforms) > 1 or etree.QName(transforms[0]).localname != "LinearTransformation":
+            names = ", ".join(etree.QName(t).localname for t in transforms)
+            self.problem(node, f"connection {text}: {names} is not supported (only one LinearTransformation)")
+            return None
+        try:
+            factor = float(transforms[0].get("factor", "1"))
+            offset = float(transforms[0].get("offset", "0"))
+        except ValueError:
+            self.problem(transforms[0], f"connection {text}: LinearTransformation factor and offset must be numbers")
+            return None
+        if not (math.isfinite(factor) and math.isfinite(offset)):
+            self.problem(transforms[0], f"connection {text}: LinearTransformation factor and offset must be finite")
+            return None
+        return factor, offset
 
     # -- experiment
     def experiment(self, node, root) -> tuple[ExperimentSpec | None, RecordSpec]:

@@ -91,8 +91,11 @@ def _ssd_tree(scenario: Scenario, resources: dict[Path, str], name: str) -> etre
             kind = scenario.components[c.source].model.variables[c.output].type
             if kind not in TYPES:  # its connectors would be missing: say so rather than write a dangling one
                 raise UserError(f'connection "{c}": {kind} connections are not supported by SSP export')
-            etree.SubElement(connections, qualified("ssd", "Connection"), startElement=c.source,
-                             startConnector=c.output, endElement=c.target, endConnector=c.input)
+            element = etree.SubElement(connections, qualified("ssd", "Connection"), startElement=c.source,
+                                       startConnector=c.output, endElement=c.target, endConnector=c.input)
+            if c.converts:  # a unit conversion: SSP 1.0 section 5.3.2.1, target = factor * source + offset
+                etree.SubElement(element, qualified("ssc", "LinearTransformation"), factor=repr(c.factor),
+                                 offset=repr(c.offset))
     root.append(_default_experiment(scenario))
     return root
 

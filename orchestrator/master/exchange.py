@@ -81,9 +81,11 @@ class Exchange:
                 source_kind, k = self.slots[f"{c.source}.{c.output}"]
                 pairs.append((inputs, j, self.buffers[source_kind].values, k))
             writes.append((SETTERS[kind], instance.writer(kind, [c.input for c in group], inputs)))
-        if len(writes) == 1 and all(source is self.buffer.values for _, _, source, _ in pairs):
+        conversions = [(pair[0], pair[1], c.factor, c.offset) for pair, c in
+                       zip(pairs, [c for group in by_kind.values() for c in group], strict=True) if c.converts]
+        if not conversions and len(writes) == 1 and all(source is self.buffer.values for _, _, source, _ in pairs):
             return _real_feed(pairs, writes[0][1])
-        return _TypedFeed(pairs, Calls(writes))
+        return _TypedFeed(pairs, Calls(writes), conversions)
 
     def non_finite(self) -> str | None:
         """The first exchanged/recorded Real variable that is NaN or infinite (None after a false alarm)."""
@@ -92,17 +94,20 @@ class Exchange:
 
 
 class _TypedFeed:
-    """The feed of inputs of several kinds: copies (Integer -> Real converts here), then one
+    """The feed of inputs of several kinds, or with unit conversions: copies (Integer -> Real
+    converts here), input = factor * output + offset where the units differ, then one
     fmi2SetXxx per kind; `function` names the call that failed."""
 
-    __slots__ = ("pairs", "write")
+    __slots__ = ("pairs", "write", "conversions")
 
-    def __init__(self, pairs, write: Calls):
-        self.pairs, self.write = pairs, write
+    def __init__(self, pairs, write: Calls, conversions=()):
+        self.pairs, self.write, self.conversions = pairs, write, conversions
 
     def __call__(self) -> int:
         for inputs, dst, source, src in self.pairs:
             inputs[dst] = source[src]
+        for inputs, dst, factor, offset in self.conversions:
+            inputs[dst] = factor * inputs[dst] + offset
         return self.write()
 
     @property

@@ -24,6 +24,16 @@ class Variable:
 
 
 @dataclass(frozen=True)
+class UnitInfo:
+    """An FMI 2.0 unit definition: value_SI = factor * value + offset, in SI base units to these
+    exponents (kg, m, s, A, K, mol, cd, rad)."""
+
+    exponents: tuple[int, ...]
+    factor: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
 class ModelInfo:
     """The parts of an FMU's modelDescription.xml that validation and the master use."""
 
@@ -35,6 +45,7 @@ class ModelInfo:
     feedthrough: dict[str, frozenset[str]]  # output -> inputs it depends on directly
     default_experiment: dict[str, float] = field(default_factory=dict)  # start/stop/step the FMU gives
     generation_tool: str = ""
+    units: dict[str, UnitInfo] = field(default_factory=dict)  # its UnitDefinitions, by unit name
 
     def with_causality(self, *causalities: str) -> list[str]:
         return [v.name for v in self.variables.values() if v.causality in causalities]

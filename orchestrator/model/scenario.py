@@ -40,6 +40,12 @@ class Connection:
     output: str
     target: str
     input: str
+    factor: float = 1.0  # input = factor * output + offset: a unit conversion (model/units.py)
+    offset: float = 0.0
+
+    @property
+    def converts(self) -> bool:
+        return (self.factor, self.offset) != (1.0, 0.0)
 
     def __str__(self) -> str:
         return f"{self.source}.{self.output} -> {self.target}.{self.input}"

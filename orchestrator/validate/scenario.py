@@ -3,6 +3,7 @@ where one exists, a did-you-mean. The same checks for every front end (TOML, SSP
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
@@ -22,6 +23,8 @@ from ..model.scenario import (
     table_problem,
 )
 from ..model.spec import ComponentSpec, ExperimentSpec, ScenarioSpec
+from ..model.units import IDENTITY
+from ..model.units import conversion as unit_conversion
 from ..model.values import suggestion, with_article
 from ..model.variables import check_assignment, connection_type_problem
 
@@ -158,7 +161,7 @@ class _Validator:
             ok = self.endpoint(text, components, connection.source, connection.output, "output", where)
             ok &= self.endpoint(text, components, connection.target, connection.input, "input", where)
             target = f"{connection.target}.{connection.input}"
-            if ok and (problem := self.types(connection, components)):
+            if ok and (problem := self.types(connection, components) or self.units(connection, components)):
                 self.problem(f'connections: "{text}"', problem, *where)
             elif ok and target in fed:
                 first, first_line = fed[target]
@@ -166,8 +169,22 @@ class _Validator:
                              f'{f" on line {first_line}" if first_line else ""})', *where)
             elif ok:
                 fed[target] = text, self.lines.line(*where)
-                found.append(connection)
+                found.append(self.converted(connection, components))
         return found
+
+    @staticmethod
+    def units(connection: Connection, components: dict[str, Component]) -> str | None:
+        return unit_conversion(*_ends(connection, components))[1]
+
+    @staticmethod
+    def converted(connection: Connection, components: dict[str, Component]) -> Connection:
+        """The connection with the conversion its units imply; one given by the file (an SSD's
+        LinearTransformation) is kept as it is."""
+        if connection.converts:
+            return connection
+        (factor, offset), _ = unit_conversion(*_ends(connection, components))
+        return dataclasses.replace(connection, factor=factor, offset=offset) if (factor, offset) != IDENTITY \
+            else connection
 
     def endpoint(self, text: str, components: dict[str, Component], component: str, name: str, role: str,
                  where: tuple) -> bool:
@@ -244,3 +261,9 @@ class _Validator:
         if var is None:
             hint = suggestion(name, model.variables, f"{component}.")
             self.problem("record.variables", f"{component} has no variable '{name}'{hint}", *where)
+
+
+def _ends(connection: Connection, components: dict[str, Component]):
+    source, target = components[connection.source].model, components[connection.target].model
+    return ((f"{connection.source}.{connection.output}", source.variables[connection.output], source),
+            (f"{connection.target}.{connection.input}", target.variables[connection.input], target))

@@ -1,5 +1,6 @@
 """Units in modelDescription.xml: each Real carries the unit its description names, declared in
-<UnitDefinitions> with SI base-unit exponents (pythonfmu itself writes no units)."""
+<UnitDefinitions> with SI base-unit exponents (pythonfmu itself writes no units). The generic
+blocks' signal ports (Sine's y, FirstOrder's u and y) declare none, so they connect to any unit."""
 
 import re
 
@@ -18,8 +19,8 @@ def test_every_real_carries_the_unit_of_its_description(built_fmus, name):
     for v in md.modelVariables:
         if v.type != "Real":
             continue
-        stated = re.search(r"\[([^\]]+)\]", v.description).group(1)
-        assert v.unit == (None if stated == "1" else stated), v.name
+        stated = re.search(r"\[([^\]]+)\]", v.description)  # none: a generic port, declared without a unit
+        assert v.unit == (None if stated is None or stated.group(1) == "1" else stated.group(1)), v.name
         assert v.unit is None or v.unit in defined
 
 

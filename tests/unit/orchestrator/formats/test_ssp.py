@@ -307,25 +307,28 @@ def test_another_tools_ssp_folder_becomes_a_scenario(built_fmus, tmp_path):
 
 def test_unsupported_or_wrong_ssd_lists_every_problem_with_its_line(built_fmus, tmp_path):
     broken = (FOREIGN_SSD
-              .replace('endConnector="u"/>', 'endConnector="u"><ssc:LinearTransformation factor="2"/></ssd:Connection>')
+              .replace('endConnector="u"/>', 'endConnector="u"><ssc:IntegerMappingTransformation>'
+                       '<ssc:MapEntry source="1" target="2"/></ssc:IntegerMappingTransformation></ssd:Connection>')
               .replace('name="filter.T"', 'name="filter.TT"')
               .replace('stopTime="2"', ""))
     folder = foreign_folder(tmp_path / "system", built_fmus, broken)
     ssd = folder / "SystemStructure.ssd"
     lines = broken.splitlines()
     line_of = {key: next(i + 1 for i, text in enumerate(lines) if key in text)
-               for key in ("LinearTransformation", "filter.TT", "DefaultExperiment startTime")}
+               for key in ("IntegerMappingTransformation", "filter.TT", "DefaultExperiment startTime")}
     with pytest.raises(ScenarioError) as caught:
         load_scenario(folder)
     assert caught.value.problems == [
-        f"{ssd}:{line_of['LinearTransformation']}: connection drive.y -> filter.u: transformations are not supported",
+        f"{ssd}:{line_of['IntegerMappingTransformation']}: connection drive.y -> filter.u: "
+        "IntegerMappingTransformation is not supported (only one LinearTransformation)",
         f"{ssd}:{line_of['DefaultExperiment startTime']}: DefaultExperiment stopTime is missing: "
         "a scenario needs a stop time",
     ]
 
     # with those two fixed, the scenario validator's problem is re-pointed at the SSD line too
     ssd.write_text(broken.replace('startTime="0"', 'startTime="0" stopTime="2"')
-                   .replace('<ssc:LinearTransformation factor="2"/>', ""))
+                   .replace('<ssc:IntegerMappingTransformation><ssc:MapEntry source="1" target="2"/>'
+                            "</ssc:IntegerMappingTransformation>", ""))
     with pytest.raises(ScenarioError, match=rf"^{ssd}:{line_of['filter.TT']}: components.filter.parameters.TT: "
                                             r"filter has no parameter or input 'TT' \(did you mean filter.T\?\)$"):
         load_scenario(folder)
