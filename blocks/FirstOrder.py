@@ -23,6 +23,7 @@ PARAMETERS = (  # name, default, description with unit
 class FirstOrder(Fmi2Slave):
     description = "First-order lag y = k/(1 + T s) u, exact for a held input and any step size"
     direct_feedthrough = {}  # y is the filter state: no direct feedthrough (written by orchestrator.build)
+    bounds = {"T": (0.0, None)}  # FMI min/max, checked before a run starts
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
 
     def __init__(self, **kwargs):

@@ -25,6 +25,7 @@ DESCRIPTIONS = {
 class Rio(Fmi2Slave):
     description = "Reciprocal inhibition oscillator: q = f(s)(M tanh(q) + H u), y = G tanh(q)"
     direct_feedthrough = {}  # y comes from the oscillator state only (written by orchestrator.build)
+    bounds = {"f_o": (0.0, 1000.0), "mu": (0.0, None)}  # FMI min/max (rio_dynamics.MAX_F_O: the substep cost)
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
 
     def __init__(self, **kwargs):

@@ -22,6 +22,7 @@ PARAMETERS = (  # name, default, description with unit
 class Sine(Fmi2Slave):
     description = "Sine source y = offset + amplitude*sin(2*pi*f*(t - startTime) + phase) after startTime"
     direct_feedthrough = {}  # no inputs; orchestrator.build writes it as the outputs' dependencies
+    bounds = {"f": (0.0, None)}  # FMI min/max, checked before a run starts
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
 
     def __init__(self, **kwargs):

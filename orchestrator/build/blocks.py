@@ -25,6 +25,7 @@ REQUIREMENTS = "requirements.txt"
 # pythonfmu's binary finds the slave class with this pattern (PySlaveInstance.cpp, findClassName)
 SLAVE_DECLARATION = re.compile(r"^class (\w+)\(\s*Fmi2Slave\s*\)\s*:", re.MULTILINE)
 FEEDTHROUGH_ATTRIBUTE = "direct_feedthrough"
+BOUNDS_ATTRIBUTE = "bounds"  # {variable: (min or None, max or None)}: written as FMI min/max
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,8 @@ class Block:
     # the class's `direct_feedthrough = {output: (inputs it depends on directly), ...}` (unlisted
     # outputs depend on no input); None if not declared: then every output depends on every input
     feedthrough: tuple[tuple[str, tuple[str, ...]], ...] | None = None
+    # the class's `bounds = {variable: (min, max), ...}` (None: unbounded on that side)
+    bounds: tuple[tuple[str, float | None, float | None], ...] = ()
 
     @property
     def guid(self) -> str:
@@ -69,6 +72,24 @@ def _slave_class(path: Path, tree: ast.Module) -> ast.ClassDef | None:
         raise BuildError(f"{path}:{classes[0].lineno}: declare the block as `class {classes[0].name}(Fmi2Slave):`"
                          " (pythonfmu finds the class by that pattern)")
     return classes[0]
+
+
+def _declared_bounds(path: Path, cls: ast.ClassDef) -> tuple[tuple[str, float | None, float | None], ...]:
+    """The class's bounds literal as sorted (name, min, max); () if the class has none."""
+    for node in cls.body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == BOUNDS_ATTRIBUTE for t in node.targets):
+            try:
+                value = ast.literal_eval(node.value)
+                found = []
+                for name, (low, high) in sorted(value.items()):
+                    if any(b is not None and not isinstance(b, int | float) for b in (low, high)):
+                        raise TypeError
+                    found.append((str(name), low, high))
+                return tuple(found)
+            except (ValueError, TypeError, AttributeError):
+                raise BuildError(f"{path}:{node.lineno}: {BOUNDS_ATTRIBUTE} must be a literal"
+                                 " {variable: (min or None, max or None)}") from None
+    return ()
 
 
 def _declared_feedthrough(path: Path, cls: ast.ClassDef):
@@ -135,7 +156,8 @@ def find_blocks(blocks_dir: Path) -> list[Block]:
         tree = _parse(script)
         cls = _slave_class(script, tree)
         if cls is not None:
-            blocks.append(Block(cls.name, script, _bundle(script, tree), _declared_feedthrough(script, cls)))
+            blocks.append(Block(cls.name, script, _bundle(script, tree), _declared_feedthrough(script, cls),
+                                _declared_bounds(script, cls)))
     if not blocks:
         raise BuildError(f"{blocks_dir}: no block (a script declaring `class Name(Fmi2Slave):`)")
     return blocks

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from ..errors import BuildError, UserError
 from .blocks import BUILD_OPTIONS, Block, find_blocks
-from .model_description import declare_dependencies, declare_units
+from .model_description import declare_bounds, declare_dependencies, declare_units
 
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold
 GUID_ATTRIBUTE = re.compile(rb'guid="[^"]*"')
@@ -67,7 +67,7 @@ def _normalise(raw: Path, target: Path, block: Block) -> None:
                 data = DATE_ATTRIBUTE.sub(b"", data, count=1)
                 if block.feedthrough is not None:
                     data = declare_dependencies(data, block)
-                data = declare_units(data)
+                data = declare_bounds(declare_units(data), block)
                 if not found:
                     raise BuildError(f"{raw.name}: modelDescription.xml has no guid attribute")
             info = zipfile.ZipInfo(name, date_time=ZIP_DATE)

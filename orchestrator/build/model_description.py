@@ -37,6 +37,18 @@ def declare_dependencies(xml: bytes, block: Block) -> bytes:
     return OUTPUT_UNKNOWN.sub(dependencies, xml)
 
 
+def declare_bounds(xml: bytes, block: Block) -> bytes:
+    """Give the variables the block bounds their FMI min and max (on their <Real> element)."""
+    for name, low, high in block.bounds:
+        pattern = re.compile(rb'(<ScalarVariable name="' + re.escape(name.encode()) + rb'"[^>]*>\s*<Real)')
+        attributes = b"".join(f' {key}="{value!r}"'.encode() for key, value in (("min", low), ("max", high))
+                              if value is not None)
+        xml, found = pattern.subn(rb"\1" + attributes.replace(b"\\", b"\\\\"), xml, count=1)
+        if not found:
+            raise BuildError(f"{block.script}: bounds: {name!r} is not a Real variable of {block.name}")
+    return xml
+
+
 # a Real variable whose description ends in "[unit]" (optionally followed by a remark in
 # parentheses) gets that unit; "[1]" means dimensionless and gets none
 REAL_WITH_DESCRIPTION = re.compile(

@@ -26,15 +26,25 @@ def cli(capsys, *args) -> tuple[int, list[str]]:
     return code, capsys.readouterr().err.splitlines()
 
 
-def test_an_oscillator_frequency_beyond_its_integrator_is_refused_at_initialization(built_fmus, tmp_path):
+def test_an_oscillator_frequency_beyond_its_integrator_is_refused_before_it_runs(built_fmus, tmp_path):
     # once: one step took ~1e297 RK4 substeps and SIGINT had no effect
     done = subprocess.run(orchestrator("run", str(SCENARIOS / "rio_negative.toml"), "--out", str(tmp_path),
                                        "--set", "rio.f_o=1e300", "--no-plot"),
                           capture_output=True, text=True, timeout=120)
-    assert done.returncode == 1
-    errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
-    assert len(errors) == 1 and "rio" in errors[0] and "f_o must be <= 1000 Hz, got 1e+300" in errors[0]
-    assert "Traceback" not in done.stderr
+    assert done.returncode == 2  # the FMU's declared max, checked at validation
+    assert done.stderr.splitlines() == [f"error: {SCENARIOS / 'rio_negative.toml'}: --set rio.f_o: rio.f_o (Real) = "
+                                        "1e+300 is above its max 1000.0 (modelDescription)"]
+
+
+def test_the_rio_fmu_itself_refuses_such_a_frequency_at_initialization(built_fmus):
+    # another tool that ignores the declared max still gets a refusal, not a step that never ends
+    from fmpy import simulate_fmu
+
+    messages = []
+    with pytest.raises(Exception, match="fmi2ExitInitializationMode"):
+        simulate_fmu(str(built_fmus["Rio"]), stop_time=0.01, start_values={"f_o": 1e300},
+                     logger=lambda *args: messages.append(args[-1]), debug_logging=True)
+    assert any(b"f_o must be <= 1000 Hz, got 1e+300" in m for m in messages), messages
 
 
 def test_control_characters_in_keys_stay_on_one_line(built_fmus, tmp_path, capsys):
