@@ -23,6 +23,7 @@ from .fmu_build import BuildOutcome, build_block
 
 ENTRY_POINTS = "orchestrator.fmu_libraries"
 STAMP = ".stamp.json"
+TABLES = "table"  # the reserved library name of CSV tables
 
 
 class FmuReferenceError(Exception):
@@ -115,6 +116,13 @@ def resolve_fmu_reference(reference: str, base: Path) -> Path:
     if not reference.startswith("@"):
         return (base / reference).resolve()
     name, _, file = reference[1:].partition("/")
+    if name == TABLES:  # @table/path/to/signals.csv: an FMU made from the table (build/table_source.py)
+        from .table_source import table_fmu
+
+        try:
+            return table_fmu((base / file).resolve())
+        except (BuildError, UserError) as exc:
+            raise FmuReferenceError(str(exc)) from None
     if not file.endswith(".fmu") or "/" in file:
         raise FmuReferenceError("a library FMU is written @library/Name.fmu")
     known = libraries()

@@ -8,6 +8,7 @@ variable that unit, with the <UnitDefinitions> (SI base-unit exponents) FMI 2.0 
 
 from __future__ import annotations
 
+import math
 import re
 from xml.etree import ElementTree
 
@@ -56,8 +57,12 @@ REAL_WITH_DESCRIPTION = re.compile(
 # SI symbols as exponents of FMI 2.0 base units (kg, m, s, A, K, mol, cd, rad)
 SI_SYMBOLS = {"kg": {"kg": 1}, "g": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "A": {"A": 1}, "K": {"K": 1},
               "mol": {"mol": 1}, "cd": {"cd": 1}, "rad": {"rad": 1}, "Hz": {"s": -1},
-              "N": {"kg": 1, "m": 1, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3}}
-SI_FACTORS = {"g": 1e-3}
+              "N": {"kg": 1, "m": 1, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3},
+              "Pa": {"kg": 1, "m": -1, "s": -2}, "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
+              "deg": {"rad": 1}, "mm": {"m": 1}, "cm": {"m": 1}, "km": {"m": 1}, "ms": {"s": 1},
+              "min": {"s": 1}, "h": {"s": 1}}
+SI_FACTORS = {"g": 1e-3, "deg": math.pi / 180, "mm": 1e-3, "cm": 1e-2, "km": 1e3, "ms": 1e-3, "min": 60.0,
+              "h": 3600.0}
 FACTOR = re.compile(r"([A-Za-z]+)(-?\d*)")
 COSIMULATION_ELEMENT = re.compile(rb"(\n(\s*)<CoSimulation [^>]*/>)")
 
@@ -105,7 +110,7 @@ def _unit_element(unit: str) -> str:
                 exponents[base] = exponents.get(base, 0) + exponent * power
     attributes = "".join(f' {base}="{e}"' for base, e in exponents.items() if e)
     if factor != 1.0:
-        attributes += f' factor="{factor:g}"'
+        attributes += f' factor="{factor!r}"'
     return f'<Unit name="{unit}"><BaseUnit{attributes}/></Unit>'
 
 

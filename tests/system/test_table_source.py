@@ -1,0 +1,93 @@
+"""Driving inputs from a CSV table: `fmu = "@table/file.csv"` makes an FMU whose outputs are the
+table's columns (linear or hold between rows, held outside them), units in the header convert on
+connections, and the scenario exports to SSP and runs in libcosim with the same numbers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from orchestrator.cli import main
+from orchestrator.formats.ssp_write import write_ssp
+from orchestrator.loading import load_scenario
+from orchestrator.master import run
+
+TABLE = "time,angle [deg],torque [N.m]\n0.0,0.0,1.0\n1.0,90.0,2.0\n2.0,-90.0,2.0\n"
+TIMES, ANGLES, TORQUES = [0.0, 1.0, 2.0], [0.0, 90.0, -90.0], [1.0, 2.0, 2.0]
+
+
+@pytest.fixture
+def folder(tmp_path, monkeypatch):
+    monkeypatch.setenv("ORCHESTRATOR_CACHE", str(tmp_path / "cache"))
+    (tmp_path / "drive.csv").write_text(TABLE)
+    return tmp_path
+
+
+def scenario_file(folder, units_fmu, interpolation=1, algorithm="gauss-seidel"):
+    path = folder / "table.toml"
+    path.write_text(f'connections = ["drive.angle -> u.angle_in", "drive.torque -> u.torque"]\n'
+                    f'[components.drive]\nfmu = "@table/drive.csv"\n'
+                    f'parameters = {{ interpolation = {interpolation} }}\n'
+                    f'[components.u]\nfmu = "{units_fmu}"\n'
+                    f'[experiment]\nstart = -0.5\nstop = 2.5\nstep = 0.125\nalgorithm = "{algorithm}"\n'
+                    '[record]\nvariables = ["drive.angle", "drive.torque", "u.work"]\n')
+    return path
+
+
+def test_linear_interpolation_between_rows_and_held_outside(c_fmus, folder):
+    result = run(load_scenario(scenario_file(folder, c_fmus["Units"])))
+    t = result.time
+    assert np.array_equal(result["drive.angle"], np.interp(t, TIMES, ANGLES))  # np.interp holds outside too
+    assert np.array_equal(result["drive.torque"], np.interp(t, TIMES, TORQUES))
+    # the angle goes in as degrees and arrives in radians: work = torque * angle [rad]
+    expected = np.interp(t, TIMES, TORQUES) * np.radians(np.interp(t, TIMES, ANGLES))
+    assert np.allclose(result["u.work"], expected, rtol=0, atol=1e-12)
+    assert result["u.work"][np.searchsorted(t, 1.0)] == pytest.approx(math.pi, abs=1e-12)
+
+
+def test_hold_keeps_the_last_row(c_fmus, folder):
+    result = run(load_scenario(scenario_file(folder, c_fmus["Units"], interpolation=0)))
+    t = result.time
+    index = np.clip(np.searchsorted(TIMES, t, side="right") - 1, 0, None)
+    assert np.array_equal(result["drive.angle"], np.array(ANGLES)[index])
+
+
+def test_the_table_scenario_runs_in_libcosim_with_the_same_numbers(c_fmus, folder):
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+
+    scenario = load_scenario(scenario_file(folder, c_fmus["Units"], algorithm="jacobi")).with_experiment(start=0.0)
+    ours = run(scenario)
+    archive = write_ssp(scenario, folder / "table.ssp")
+    execution = CosimExecution.from_ssp_file(str(archive), round(0.125 * 1e9))
+    n = round(2.5 / 0.125)
+    observer = CosimObserver.create_time_series(buffer_size=n + 1)
+    execution.add_observer(observer)
+    u = execution.slave_index_from_instance_name("u")
+    work = next(v.reference for v in execution.slave_variables(u) if v.name == b"work")
+    observer.start_time_series(u, work, CosimVariableType.REAL)
+    assert execution.simulate_until(round(2.5 * 1e9))
+    _, steps, values = observer.time_series_real_samples(u, work, 1, n)
+    assert list(steps) == list(range(1, n + 1))
+    assert np.max(np.abs(np.array(values) - ours["u.work"][1:])) < 1e-12
+    assert np.max(np.abs(values)) > 3.0  # pi at t = 1 s: the deg -> rad conversion went with the archive
+
+
+@pytest.mark.parametrize("table, message", [
+    ("time,a\n0,1\n0,2\n", ":3: the times must increase strictly (0.0 after 0.0)"),
+    ("time,a\n0,1\n1,x\n", ":3: every value must be a number"),
+    ("time,a b\n0,1\n", ":1: column 'a b': write a name (letters, digits, _) and optionally [unit]"),
+    ("time,a\n0,1,2\n", ":2: expected 2 finite numbers, got 3 values"),
+    ("time\n", ": a table needs a header (time and at least one signal) and at least one row"),
+])
+def test_a_broken_table_is_one_line_naming_the_file_and_row(folder, capsys, table, message):
+    (folder / "drive.csv").write_text(table)
+    path = folder / "only.toml"
+    path.write_text('[components.drive]\nfmu = "@table/drive.csv"\n[experiment]\nstop = 1.0\nstep = 0.5\n')
+    assert main(["validate", str(path)]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"error: {path}:2: components.drive.fmu: ") and line.endswith(
+        f"{folder / 'drive.csv'}{message}")
