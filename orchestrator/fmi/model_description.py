@@ -88,8 +88,8 @@ def _variable(v) -> Variable:
     maximum = v.max if v.max is not None else getattr(declared, "max", None)
     unit = v.unit or getattr(declared, "unit", None) or ""
     return Variable(v.name, v.valueReference, v.type, v.causality, v.variability, v.description or "", v.start,
-                    unit, v.initial if v.causality != "input" else None, minimum, maximum, items,
-                    declared.name if declared is not None else None)
+                    v.initial if v.causality != "input" else None, minimum, maximum, items,
+                    declared.name if declared is not None else None, unit)
 
 
 def _default_experiment(experiment) -> dict[str, float]:

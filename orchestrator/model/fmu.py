@@ -15,12 +15,12 @@ class Variable:
     variability: str
     description: str
     start: str | None  # as written in modelDescription.xml
-    unit: str = ""  # its own or its declared type's; "" when none
     initial: str | None = None  # "exact", "approx", "calculated" (FMI 2.0 defaults filled in), None for inputs
     minimum: str | None = None  # as written (own attribute, else the declared type's)
     maximum: str | None = None
     items: tuple[tuple[str, int], ...] = ()  # an Enumeration's (name, value) items, in declared order
     declared_type: str | None = None
+    unit: str = ""  # its own or its declared type's; "" when none
 
 
 @dataclass(frozen=True)

@@ -46,8 +46,7 @@ def test_the_csv_has_typed_columns_and_reads_back(c_fmus, tmp_path):
     path = result.to_csv(tmp_path / "result.csv")
     lines = path.read_text().splitlines()
     assert lines[0] == "time,tp.real_out,tp.int_out,tp.bool_out,tp.string_out,tp.enum_out"
-    assert lines[1:] == [f'{t},2.5,-7,1,"a ""quoted"", text",3' for t in ("0", "0.10000000000000001",
-                                                                          "0.20000000000000001")]
+    assert lines[1:] == [f'{t},2.5,-7,1,"a ""quoted"", text",3' for t in ("0.0", "0.1", "0.2")]  # repr-exact
     again = read_csv(path)
     assert again.columns == result.columns and list(again["tp.string_out"]) == [TEXT] * 3
     assert np.array_equal(again["tp.int_out"], result["tp.int_out"])
