@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import BuildError, UserError
+from ..files import atomic_write
 from .blocks import BUILD_OPTIONS, Block, find_blocks
 from .model_description import declare_bounds, declare_dependencies, declare_units
 
@@ -56,7 +57,7 @@ def _run_pythonfmu(block: Block, dest: Path) -> Path:
     return raw
 
 
-def _normalise(raw: Path, target: Path, block: Block) -> None:
+def _normalise(raw: Path, target, block: Block) -> None:
     """Rewrite pythonfmu's archive: our GUID, no timestamp, declared dependencies, sorted entries,
     fixed dates and modes, units from the descriptions."""
     with zipfile.ZipFile(raw) as source, zipfile.ZipFile(target, "w") as out:
@@ -88,13 +89,13 @@ def build_block(block: Block, out_dir: Path, force: bool = False) -> BuildOutcom
     except OSError as exc:
         raise UserError(f"{out_dir}: cannot create the output folder: {exc.strerror or exc}") from None
     try:
-        raw_dir, staged = work / "pythonfmu", work / target.name
+        raw_dir = work / "pythonfmu"
         raw_dir.mkdir()
-        try:
-            _normalise(_run_pythonfmu(block, raw_dir), staged, block)
+        raw = _run_pythonfmu(block, raw_dir)
+        try:  # atomic: a concurrent reader sees the old or the new FMU
+            atomic_write(target, lambda out: _normalise(raw, out, block))
         except (OSError, zipfile.BadZipFile) as exc:
             raise BuildError(f"{block.script}: cannot write {target.name}: {exc}") from None
-        os.replace(staged, target)  # atomic: a concurrent reader sees the old or the new FMU
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return BuildOutcome(block.name, target, built=True)
