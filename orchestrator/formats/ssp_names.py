@@ -12,7 +12,7 @@ NS = {
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
     "ar": "urn:antiresonance-swimmer-cosim:ssp-annotations:1",  # our annotation's elements
 }
-TYPES = ("Real", "Integer", "Boolean", "String")
+TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 
 
 def qualified(prefix: str, tag: str) -> str:

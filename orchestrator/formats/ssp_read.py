@@ -164,7 +164,7 @@ class _SsdReader:
                 return (int(text),)
             if kind == "Boolean":
                 return ({"true": True, "1": True, "false": False, "0": False}[text.strip()],)
-            if kind == "String":
+            if kind in ("String", "Enumeration"):  # an Enumeration's value is its item's name
                 return (text,)
         except (KeyError, ValueError):
             self.problem(node, f"parameter {node.get('name')}: bad {kind} value {text[:40]!r}")

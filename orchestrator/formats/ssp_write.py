@@ -83,24 +83,38 @@ def _ssd_tree(scenario: Scenario, resources: dict[Path, str], name: str) -> etre
         root.set("description", _xml_text(scenario.description))
     system = etree.SubElement(root, qualified("ssd", "System"), name=_xml_text(name))
     elements = etree.SubElement(system, qualified("ssd", "Elements"))
+    enumerations: dict[str, tuple] = {}  # SSD enumeration name -> items
     for component in scenario.components.values():
-        elements.append(_component_element(component, resources[Path(component.fmu)]))
+        elements.append(_component_element(component, resources[Path(component.fmu)], enumerations))
     if scenario.connections:
         connections = etree.SubElement(system, qualified("ssd", "Connections"))
         for c in scenario.connections:
-            kind = scenario.components[c.source].model.variables[c.output].type
-            if kind not in TYPES:  # its connectors would be missing: say so rather than write a dangling one
-                raise UserError(f'connection "{c}": {kind} connections are not supported by SSP export')
             element = etree.SubElement(connections, qualified("ssd", "Connection"), startElement=c.source,
                                        startConnector=c.output, endElement=c.target, endConnector=c.input)
             if c.converts:  # a unit conversion: SSP 1.0 section 5.3.2.1, target = factor * source + offset
                 etree.SubElement(element, qualified("ssc", "LinearTransformation"), factor=repr(c.factor),
                                  offset=repr(c.offset))
+    if enumerations:  # SSP 1.0 section 5.4: the root's Enumerations, which Enumeration connectors name
+        table = etree.SubElement(root, qualified("ssd", "Enumerations"))
+        for enum_name, items in enumerations.items():
+            enumeration = etree.SubElement(table, qualified("ssc", "Enumeration"), name=_xml_text(enum_name))
+            for item, value in items:
+                etree.SubElement(enumeration, qualified("ssc", "Item"), name=_xml_text(item), value=str(value))
     root.append(_default_experiment(scenario))
     return root
 
 
-def _component_element(component: Component, source: str) -> etree._Element:
+def _enumeration_name(component: Component, variable, enumerations: dict[str, tuple]) -> str:
+    """The SSD name of a variable's enumeration type: its declared type's, qualified by the
+    component where two FMUs declare different items under one name."""
+    name = variable.declared_type or f"{component.name}.{variable.name}"
+    if enumerations.get(name, variable.items) != variable.items:
+        name = f"{component.name}.{name}"
+    enumerations[name] = variable.items
+    return name
+
+
+def _component_element(component: Component, source: str, enumerations: dict[str, tuple]) -> etree._Element:
     variables = component.model.variables
     element = etree.Element(qualified("ssd", "Component"), name=component.name, type=FMU_TYPE, source=source)
     connectors = etree.SubElement(element, qualified("ssd", "Connectors"))
@@ -108,7 +122,11 @@ def _component_element(component: Component, source: str) -> etree._Element:
         if v.causality in _KIND_OF_CAUSALITY and v.type in TYPES:
             connector = etree.SubElement(connectors, qualified("ssd", "Connector"), name=v.name,
                                          kind=_KIND_OF_CAUSALITY[v.causality])
-            etree.SubElement(connector, qualified("ssc", v.type))
+            if v.type == "Enumeration":
+                etree.SubElement(connector, qualified("ssc", v.type), name=_enumeration_name(component, v,
+                                                                                             enumerations))
+            else:
+                etree.SubElement(connector, qualified("ssc", v.type))
     if component.parameters:
         bindings = etree.SubElement(element, qualified("ssd", "ParameterBindings"))
         values = etree.SubElement(etree.SubElement(bindings, qualified("ssd", "ParameterBinding")),
@@ -117,10 +135,12 @@ def _component_element(component: Component, source: str) -> etree._Element:
         parameters = etree.SubElement(parameter_set, qualified("ssv", "Parameters"))
         for key, value in component.parameters.items():
             kind = variables[key].type
-            if kind not in TYPES:  # an SSP Enumeration value is a name; FMI 2 sets an integer
-                raise UserError(f"component {component.name}: {key} is an {kind}, which SSP export does not support")
             parameter = etree.SubElement(parameters, qualified("ssv", "Parameter"), name=key)
-            etree.SubElement(parameter, qualified("ssv", kind), value=_format_value(kind, value))
+            if kind == "Enumeration":  # SSP writes the item's name; FMI 2 sets its integer
+                item = next((n for n, v in variables[key].items if v == int(value)), str(int(value)))
+                etree.SubElement(parameter, qualified("ssv", kind), value=_xml_text(item))
+            else:
+                etree.SubElement(parameter, qualified("ssv", kind), value=_format_value(kind, value))
     return element
 
 

@@ -143,22 +143,23 @@ def test_a_sweep_varies_an_integer_and_measures_an_integer_output(c_fmus, tmp_pa
 
 
 def test_typed_connections_survive_the_ssp_round_trip(c_fmus, tmp_path):
-    from orchestrator.errors import UserError
+    from fmpy.ssp.ssd import read_ssd
+
     from orchestrator.formats.ssp_write import write_ssp
     from orchestrator.loading import load_scenario
 
     fmu = c_fmus["TypesPassThrough"]
-    values = {k: v for k, v in INPUTS.items() if k != "enum_in"}  # SSP 1.0 names Enumeration values: refused
+    values = {**INPUTS, "enum_in": "High"}  # SSP 1.0 writes an Enumeration value as its item's name
     wires = ["a.int_out -> b.int_in", "a.bool_out -> b.bool_in", "a.string_out -> b.string_in",
-             "c.count -> b.real_in"]
+             "a.enum_out -> b.enum_in", "c.count -> b.real_in"]
     components = {"a": (fmu, values), "b": (fmu, {}), "c": (c_fmus["Counter"], {"stop_at": 5.0})}
     original = scenario(tmp_path, components, wires)
-    again = load_scenario(write_ssp(original, tmp_path / "typed.ssp"))
+    archive = write_ssp(original, tmp_path / "typed.ssp")
+    read_ssd(str(archive), validate=True)  # the SSP 1.0 schema, Enumerations included
+    again = load_scenario(archive)
+    assert again.components["a"].parameters == original.components["a"].parameters
     first, second = run(original), run(again)
     assert first.columns == second.columns and first.types == second.types
     assert np.array_equal(first.data, second.data, equal_nan=True) and first.strings == second.strings
     assert list(second["b.real_out"]) == list(range(11)) and second["b.string_out"][-1] == TEXT
-    enumerations = scenario(tmp_path, {"a": (fmu, {}), "b": (fmu, {})}, ["a.enum_out -> b.enum_in"])
-    with pytest.raises(UserError, match=r'connection "a\.enum_out -> b\.enum_in": Enumeration connections are not '
-                                        r"supported by SSP export"):
-        write_ssp(enumerations, tmp_path / "enum.ssp")
+    assert list(second["b.enum_out"]) == [3.0] * 11  # High = 3, through a.enum_out -> b.enum_in
