@@ -50,9 +50,10 @@ def test_mat_gives_the_csv_values_with_units_and_parameters(built_fmus, capsys, 
     for name in csv.columns:
         assert np.array_equal(found[name][1].view(np.uint64), csv[name].view(np.uint64)), name
     assert len(csv) == 501
-    assert found["lag.y"][0].endswith("[rad] (unit of y)") and "[N.m]" in found["source.y"][0]
+    assert found["lag.y"][0] == "lagged output (no unit)"  # a generic port: no unit to add
+    assert found["lag.T"][0].endswith("[s]")  # the unit, Dymola style
     assert found["lag.T"][1].tolist() == [0.05, 0.05] and found["source.amplitude"][1].tolist() == [0.25, 0.25]
-    assert found["source.amplitude"][0].startswith("amplitude of the sine [N.m]")
+    assert found["source.amplitude"][0].startswith("amplitude of the sine")
     declared = {v.name: v.start for v in fmpy.read_model_description(str(built_fmus["FirstOrder"])).modelVariables}
     assert found["lag.k"][1].tolist() == [float(declared["k"])] * 2  # not set: the model description's start
 

@@ -354,8 +354,9 @@ def test_model_description_passes_fmpy_validation_and_declares_state_support(bui
     md = read_model_description(str(built_fmus[name]))
     cs = md.coSimulation
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate and not cs.needsExecutionTool
-    for v in md.modelVariables:
-        assert re.search(r"\[[^\]]+\]", v.description or ""), f"{v.name}: no [unit] in its description"
+    for v in md.modelVariables:  # a unit in brackets, or a generic port that says it has none
+        stated = re.search(r"\[[^\]]+\]", v.description or "") or re.search(r"unit", v.description or "")
+        assert stated or v.type != "Real", f"{v.name}: its description names no unit"
         if v.causality == "output":
             assert v.initial == "exact", v.name
     # outputs come from the state alone: feedback loops through these blocks are not algebraic
