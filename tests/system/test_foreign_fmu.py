@@ -111,7 +111,7 @@ def requirement_names(text: str) -> set[str]:
             if line.strip() and not line.startswith("#")}
 
 
-BLOCKS = ("Sine", "FirstOrder", "Rio", "Swimmer")
+BLOCKS = ("Sine", "FirstOrder", "Rio", "Swimmer", "Swimmer4", "Swimmer5")
 
 
 @pytest.mark.parametrize("name", BLOCKS)

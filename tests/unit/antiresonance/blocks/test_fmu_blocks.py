@@ -1,4 +1,4 @@
-"""The four FMUs through fmpy's low-level API against the paper, closed forms and scipy."""
+"""The FMUs through fmpy's low-level API against the paper, closed forms and scipy."""
 
 from __future__ import annotations
 
@@ -19,13 +19,13 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
-from antiresonance.blocks.chain_dynamics import LinkChain
+from antiresonance.blocks.chain_dynamics import ChainParameters, LinkChain, Rk4Integrator
 from antiresonance.blocks.rio_dynamics import RioParameters, rio_output, rio_rhs
 from orchestrator.fmi import free_slave
 from orchestrator.fmi.log_routing import logging_callbacks, release_logging_callbacks
 
 BIN = Path(sys.executable).parent
-BLOCKS = ("Sine", "FirstOrder", "Rio", "Swimmer")
+BLOCKS = ("Sine", "FirstOrder", "Rio", "Swimmer", "Swimmer4", "Swimmer5")
 
 
 class Slave:
@@ -171,6 +171,37 @@ def test_swimmer_integrates_a_long_communication_step_accurately(open_slave):
     np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-9)
 
 
+# ---- n-link swimmers: the plain model's RK4, step for step ----------------------------------------
+N_LINK_CASES = {  # block -> (links, FMU parameters, the ChainParameters they stand for)
+    "Swimmer": (3, {"m2": 5e-4, "k": 3e-5}, ChainParameters(masses=(0.0013 / 3, 5e-4, 0.0013 / 3), stiffness=3e-5)),
+    "Swimmer4": (4, {"m": 2e-3, "ell": 0.12, "d": 0.01}, ChainParameters(masses=(5e-4,) * 4, length=0.12, width=0.01)),
+    "Swimmer5": (5, {"k": 1e-5, "water": False}, ChainParameters(masses=(2.6e-4,) * 5, stiffness=1e-5, water=False)),
+}
+
+
+@pytest.mark.parametrize("name", N_LINK_CASES)
+def test_n_link_swimmer_equals_the_plain_model_rk4_at_the_same_step(open_slave, name):
+    n, parameters, chain_parameters = N_LINK_CASES[name]
+    chain = LinkChain(chain_parameters)
+    integrator, h, f_drive = Rk4Integrator(chain), 2e-3, 3.0
+    names = [*(f"phi{i}" for i in range(1, n)), "theta_o", "vx", "vy", "x", "y",
+             *(f"theta{i}" for i in range(1, n + 1))]
+    with open_slave(name) as plant:
+        plant.initialize(**parameters)
+        assert sorted(plant.outputs()) == sorted(names)
+        state, rows, expected = chain.rest_state(), [], []
+        for k in range(1500):  # 3 s
+            u = 3e-5 * math.sin(2 * math.pi * f_drive * k * h)
+            plant.set("u", u)
+            plant.fmu.doStep(k * h, h)
+            rows.append(plant.get(*names))
+            state = integrator.advance(state, u, h)
+            theta = state[:n]
+            expected.append([*(chain.C @ theta), theta.mean(), *state[2 * n :], *theta])
+    np.testing.assert_allclose(rows, expected, rtol=1e-12, atol=1e-15)
+    assert np.ptp(np.array(rows)[:, 0]) > 0.1  # phi1 swings (rad)
+
+
 # ---- FirstOrder: exact for a held input -------------------------------------------------------
 STEP_SIZES = (1e-4, 1e-3, 0.01, 0.05, 0.2)
 
@@ -257,6 +288,8 @@ DRIVES = {  # non-default parameters (the state must carry them) and an input se
     "FirstOrder": ({"k": 2.0, "T": 0.1}, [1.0, -0.5, 0.25, 2.0, 0.0]),
     "Rio": ({"f_o": 5.0, "h": 300.0}, [0.1, -0.2, 0.3, 0.0, 0.05]),
     "Swimmer": ({"m1": 6e-4, "water": True}, [3e-5, -2e-5, 1e-5, 0.0, 2.5e-5]),
+    "Swimmer4": ({"m": 2e-3, "k": 3e-5}, [3e-5, -2e-5, 1e-5, 0.0, 2.5e-5]),
+    "Swimmer5": ({"ell": 0.12, "water": False}, [3e-5, -2e-5, 1e-5, 0.0, 2.5e-5]),
 }
 
 
@@ -293,6 +326,7 @@ def test_rollback_and_serialized_state_give_bit_identical_outputs(open_slave, na
 # ---- failures -----------------------------------------------------------------------------------
 @pytest.mark.parametrize(("name", "parameter", "value"), [
     ("Swimmer", "m1", -1.0), ("Swimmer", "ell", 0.0), ("Swimmer", "cN", math.nan),
+    ("Swimmer4", "m", -1.0), ("Swimmer5", "k", math.inf), ("Swimmer5", "d", 0.0),
     ("FirstOrder", "T", 0.0), ("FirstOrder", "k", math.inf),
     ("Rio", "f_o", -2.0), ("Rio", "g", math.nan), ("Sine", "f", math.nan),
 ])
@@ -333,7 +367,36 @@ def test_refused_instances_can_be_freed_without_corrupting_the_host(built_fmus):
     assert done.returncode == 0, done.stderr[-2000:]
 
 
-@pytest.mark.parametrize(("name", "bad_input"), [("Swimmer", math.nan), ("FirstOrder", math.inf), ("Rio", math.nan)])
+INSTANTIATE_REPEATEDLY = """
+import gc, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+for path in sys.argv[1:]:
+    md, unzipped = read_model_description(path), extract(path)
+    for i in range(12):
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName=f"swimmer{i}")
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.doStep(0.0, 0.01)
+        fmu.terminate()
+        fmu.freeInstance()
+        gc.collect()
+"""
+
+
+def test_swimmer_blocks_can_be_instantiated_again_and_again_in_one_process(built_fmus):
+    # pythonfmu 0.7 steals a reference to the script's module dict per instance; blocks/swimmer_slave.py
+    # compensates (else the second instance fails: "module has no attribute 'Swimmer'")
+    paths = [str(built_fmus[name]) for name in ("Swimmer", "Swimmer4", "Swimmer5")]
+    done = subprocess.run([sys.executable, "-c", INSTANTIATE_REPEATEDLY, *paths], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+
+
+@pytest.mark.parametrize(("name", "bad_input"), [
+    ("Swimmer", math.nan), ("Swimmer5", math.inf), ("FirstOrder", math.inf), ("Rio", math.nan)])
 def test_non_finite_state_discards_the_step_and_keeps_the_last_outputs(open_slave, name, bad_input):
     with open_slave(name) as slave:
         slave.initialize(**({"h": 1e3} if name == "Rio" else {}))

@@ -12,7 +12,7 @@ from orchestrator.build.model_description import _unit_element
 BASES = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
-@pytest.mark.parametrize("name", ["Sine", "FirstOrder", "Rio", "Swimmer"])
+@pytest.mark.parametrize("name", ["Sine", "FirstOrder", "Rio", "Swimmer", "Swimmer4", "Swimmer5"])
 def test_every_real_carries_the_unit_of_its_description(built_fmus, name):
     md = read_model_description(str(built_fmus[name]))
     defined = {u.name for u in md.unitDefinitions}

@@ -61,7 +61,7 @@ def project_copy(tmp_path_factory):
 def test_two_builds_of_the_same_sources_are_byte_identical(project_copy, tmp_path):
     first = build_blocks(project_copy, tmp_path / "a")
     second = build_blocks(project_copy, tmp_path / "b", force=True)
-    assert [o.name for o in first] == ["FirstOrder", "Rio", "Sine", "Swimmer"]
+    assert [o.name for o in first] == ["FirstOrder", "Rio", "Sine", "Swimmer", "Swimmer4", "Swimmer5"]
     assert all(o.built for o in first + second)
     for a, b in zip(first, second, strict=True):
         assert a.path.read_bytes() == b.path.read_bytes(), a.name
@@ -76,13 +76,15 @@ def test_two_builds_of_the_same_sources_are_byte_identical(project_copy, tmp_pat
 
 def test_each_fmu_bundles_the_helpers_it_imports_and_the_requirements(project_copy, tmp_path):
     outcomes = {o.name: o.path for o in build_blocks(project_copy, tmp_path)}
-    expected = {"Swimmer": "chain_dynamics.py", "Rio": "rio_dynamics.py", "FirstOrder": "lag_filter.py"}
-    helpers = {"chain_dynamics.py", "rio_dynamics.py", "lag_filter.py"}
+    swimmer = {"chain_dynamics.py", "swimmer_slave.py"}  # every n-link swimmer: one slave module, one model
+    expected = {"Swimmer": swimmer, "Swimmer4": swimmer, "Swimmer5": swimmer, "Rio": {"rio_dynamics.py"},
+                "FirstOrder": {"lag_filter.py"}}
+    helpers = {"chain_dynamics.py", "swimmer_slave.py", "rio_dynamics.py", "lag_filter.py"}
     for name, path in outcomes.items():
         with zipfile.ZipFile(path) as fmu:
             resources = {n.removeprefix("resources/") for n in fmu.namelist() if n.count("/") == 1}
         assert f"{name}.py" in resources and "requirements.txt" in resources
-        assert resources & helpers == ({expected[name]} if name in expected else set()), name
+        assert resources & helpers == expected.get(name, set()), name
 
 
 def test_helpers_are_followed_transitively_and_no_block_is_known_by_name(tmp_path):
@@ -123,7 +125,7 @@ def test_a_touched_source_rebuilds_only_the_fmus_that_bundle_it(project_copy, tm
     with (blocks / "chain_dynamics.py").open("a") as f:
         f.write("\n# touched\n")
     rebuilt = {o.name for o in build_blocks(blocks, out) if o.built}
-    assert rebuilt == {"Swimmer"}
+    assert rebuilt == {"Swimmer", "Swimmer4", "Swimmer5"}
     assert (out / "Swimmer.fmu").read_bytes() != before["Swimmer.fmu"]
     assert fmu_guid(out / "Swimmer.fmu") == find_blocks(blocks)[3].guid
 
