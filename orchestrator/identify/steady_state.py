@@ -2,7 +2,7 @@
 
 The caller supplies `simulate(f, stop_time) -> (t, {name: y})`: a run from rest driven by
 u = a sin(2 pi f t) (or by any sine, when a recorded `reference` signal names it). Each output's
-fundamental (projection over whole periods, `orchestrator.metrics.phasor`) over the last
+fundamental (projection over whole periods, `orchestrator.analysis.metrics.phasor`) over the last
 `periods` periods is compared with that over the `periods` before; while amplitude or phase still
 move by more than the tolerances the run is repeated `growth` times longer, up to `max_time`,
 after which the last values are reported with `settled = False`.
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from orchestrator.metrics import phasor
+from orchestrator.analysis.metrics import phasor
 
 Simulate = Callable[[float, float], tuple[np.ndarray, Mapping[str, np.ndarray]]]
 
