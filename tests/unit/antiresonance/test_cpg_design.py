@@ -35,7 +35,10 @@ def even_chain(n: int, water: bool = True) -> LinkChain:
     return LinkChain(ChainParameters(masses=(0.0013 / n,) * n, water=water))
 
 
-def first_dip(response, grid=np.arange(0.5, 8.01, 0.5)):
+COARSE_GRID = np.arange(0.5, 8.01, 0.5)
+
+
+def first_dip(response, grid=COARSE_GRID):
     """The first anti-resonance as orchestrator.identify finds it: coarse grid, then refined."""
     dips = [x for x in find_features(grid, response.at_hz(grid)) if x.kind == "dip"]
     return refine(dips[0], response.at_hz, rtol=1e-7)
