@@ -1,8 +1,9 @@
 """The `orchestrator` command line: one module per command, listed in `COMMANDS`.
 
-A UserError (bad input) becomes one `error: ...` line per problem on stderr and exit code 2; any
-other OrchestratorError one line and exit code 1; Ctrl-C one line and exit code 1. Never a
-traceback for any of them.
+Installed packages add commands of their own through the entry-point group `orchestrator.commands`
+(antiresonance: design-cpg). A UserError (bad input) becomes one `error: ...` line per problem on
+stderr and exit code 2; any other OrchestratorError one line and exit code 1; Ctrl-C one line and
+exit code 1. Never a traceback for any of them.
 """
 
 from __future__ import annotations
@@ -23,13 +24,19 @@ if TYPE_CHECKING:
 # The commands, in the order `--help` lists them: each is the module of this package of that name
 # (hyphens become underscores), holding its `COMMAND`. Imported inside main(), so that Ctrl-C while
 # they load is handled like any other.
-COMMANDS = ("build", "validate", "run", "sweep", "export", "reproduce")
+COMMANDS = ("build", "validate", "run", "sweep", "export", "reproduce", "frequency-response")
+PLUGINS = "orchestrator.commands"  # entry-point group: installed packages add commands (a Command each)
 
 
 def commands() -> list[Command]:
     import importlib
+    from importlib.metadata import entry_points
 
-    return [importlib.import_module(f".{name.replace('-', '_')}", __name__).COMMAND for name in COMMANDS]
+    from .command import Command
+
+    builtin = [importlib.import_module(f".{name.replace('-', '_')}", __name__).COMMAND for name in COMMANDS]
+    plugins = [point.load() for point in entry_points(group=PLUGINS) if point.name not in COMMANDS]
+    return builtin + [command for command in plugins if isinstance(command, Command)]
 
 
 def parser() -> argparse.ArgumentParser:

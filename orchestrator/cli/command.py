@@ -45,3 +45,20 @@ def free_for_file(path: Path, option: str = "--out") -> None:
 def print_warnings(lines) -> None:
     for line in lines:
         print(f"warning: {one_line(line)}", file=sys.stderr)
+
+
+def add_where_arguments(parser) -> None:
+    """--workers N | --dask ADDRESS: where the runs go (sweep executors)."""
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: all cores)")
+    where.add_argument("--dask", metavar="ADDRESS",
+                       help="run on a Dask cluster: tcp://host:8786, or local:N for a local cluster of N workers")
+
+
+def check_where(args) -> None:
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers {args.workers}: need at least 1 worker")
+    if args.dask:
+        from ..sweep.executors.dask import check_address
+
+        check_address(args.dask)

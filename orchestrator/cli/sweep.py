@@ -6,19 +6,15 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import UserError
 from ..sweep.cache import CACHE_FOLDER
-from .command import Command, free_for_file, output_dir
+from .command import Command, add_where_arguments, check_where, free_for_file, output_dir
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("sweep", type=Path, help="sweep file (TOML)")
     parser.add_argument("--out", type=Path, required=True,
                         help=f"output folder: summary.csv, and {CACHE_FOLDER}/ to resume an interrupted sweep")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: all cores)")
-    where.add_argument("--dask", metavar="ADDRESS",
-                       help="run on a Dask cluster: tcp://host:8786, or local:N for a local cluster of N workers")
+    add_where_arguments(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -26,12 +22,7 @@ def main(args) -> int:
     from ..loading import load_sweep
     from ..sweep import run_sweep
 
-    if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers {args.workers}: need at least 1 worker")
-    if args.dask:
-        from ..sweep.executors.dask import check_address
-
-        check_address(args.dask)
+    check_where(args)
     sweep = load_sweep(args.sweep)
     out = output_dir(args.out)
     free_for_file(out / "summary.csv")

@@ -16,12 +16,13 @@ from __future__ import annotations
 import cmath
 import math
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from orchestrator.analysis.metrics import phasor
 
+WINDOWS = ("rect", "hann")
 Simulate = Callable[[float, float], tuple[np.ndarray, Mapping[str, np.ndarray]]]
 
 
@@ -36,8 +37,16 @@ class SettleCriteria:
     harmonics: int = 5  # distortion counts harmonics 2..harmonics
     growth: float = 2.0  # each new run is this much longer than the last
     max_time: float = 120.0  # s, the longest run before giving up
+    # "rect": plain projection over the whole periods; "hann": the same periods tapered by a raised
+    # cosine, so that a free mode that never decays (an undamped plant) leaks ~1/(df T)^3, not ~1/(df T)
+    window: str = "rect"
+    # the windows lengthen with the run (same share of it): a transient decays further AND the
+    # leakage of free modes an undamped plant keeps forever shrinks
+    grow_windows: bool = False
 
     def __post_init__(self):
+        if self.window not in WINDOWS:
+            raise ValueError(f"window must be one of {', '.join(WINDOWS)}, got {self.window!r}")
         if not (self.periods >= 1 and self.harmonics >= 1 and self.growth > 1 and self.max_time > 0):
             raise ValueError(f"meaningless settle criteria: {self}")
 
@@ -81,9 +90,18 @@ def _window(t: np.ndarray, y: np.ndarray, end: float, span: float) -> tuple[np.n
     return t[first:last], y[first:last]
 
 
-def _harmonics(t: np.ndarray, y: np.ndarray, f: float, count: int) -> np.ndarray:
+def _harmonics(t: np.ndarray, y: np.ndarray, f: float, count: int, window: str = "rect") -> np.ndarray:
     """Complex amplitudes of harmonics 1..count of f (signal ~ Re(X_k exp(j 2 pi k f t)))."""
-    return np.array([phasor(t, y, k * f) for k in range(1, count + 1)])
+    if window == "rect":
+        return np.array([phasor(t, y, k * f) for k in range(1, count + 1)])
+    # the window spans whole periods ending at the last sample (as phasor's), so it is exact for k f
+    start = t[-1] - math.floor((t[-1] - t[0]) * f * (1 + 1e-9)) / f
+    keep = t >= start
+    t, y = t[keep], y[keep]
+    taper = 1.0 - np.cos(2 * np.pi * (t - start) / (t[-1] - start))  # ~0 over the partial first interval
+    weight = np.trapezoid(taper, t)
+    return np.array([2.0 * np.trapezoid(taper * y * np.exp(-2j * np.pi * k * f * t), t) / weight
+                     for k in range(1, count + 1)])
 
 
 def _wrap_deg(angle: float) -> float:
@@ -93,8 +111,8 @@ def _wrap_deg(angle: float) -> float:
 
 def _output_response(t, y, f: float, input_phasor: complex, criteria: SettleCriteria) -> OutputResponse:
     span = criteria.periods / f
-    last = _harmonics(*_window(t, y, t[-1], span), f, criteria.harmonics)
-    previous = _harmonics(*_window(t, y, t[-1] - span, span), f, 1)[0]
+    last = _harmonics(*_window(t, y, t[-1], span), f, criteria.harmonics, criteria.window)
+    previous = _harmonics(*_window(t, y, t[-1] - span, span), f, 1, criteria.window)[0]
     amplitude, before = abs(last[0]), abs(previous)
     change = abs(amplitude - before) / amplitude if amplitude > 0 else math.inf
     phase_change = _wrap_deg(math.degrees(cmath.phase(last[0]) - cmath.phase(previous))) if amplitude > 0 else 0.0
@@ -115,7 +133,7 @@ def _responses(t, signals: Mapping[str, np.ndarray], names, f, input_amplitude, 
         input_phasor = -1j * input_amplitude
     else:
         input_phasor = complex(_harmonics(*_window(t, np.asarray(signals[reference], float), t[-1],
-                                                   criteria.periods / f), f, 1)[0])
+                                                   criteria.periods / f), f, 1, criteria.window)[0])
     return {name: _output_response(t, np.asarray(signals[name], dtype=float), f, input_phasor, criteria)
             for name in names}
 
@@ -145,7 +163,10 @@ def measure_sine_response(simulate: Simulate, frequency: float, outputs: Iterabl
     for stop in _run_lengths(first_stop, criteria):
         t, signals = simulate(frequency, stop)
         names = [n for n in signals if n != reference] if outputs is None else list(outputs)
-        responses, runs = _responses(t, signals, names, frequency, input_amplitude, reference, criteria), runs + 1
+        used = criteria
+        if criteria.grow_windows:
+            used = replace(criteria, periods=max(criteria.periods, math.floor(criteria.periods * stop / first_stop)))
+        responses, runs = _responses(t, signals, names, frequency, input_amplitude, reference, used), runs + 1
         if all(r.settled for r in responses.values()):
             break
     return SineResponse(frequency, stop, runs, responses)

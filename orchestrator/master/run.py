@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from contextlib import ExitStack
 
 from ..errors import Interrupted
@@ -10,18 +11,21 @@ from ..model.graph import stepping_order
 from ..model.scenario import Scenario
 from ..results import EndedBy, Result
 from ..signals import stop_signals_as_flag
+from .drive import Drive, Driven, DriveWriters, checked
 from .exchange import Exchange
 from .loop import time_loop
 from .policies import POLICIES
 from .recorder import Recorder
 
 
-def run(scenario: Scenario, progress=None) -> Result:
+def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = None) -> Result:
     """Run the scenario; a run that stops early (an FMU's failure, Ctrl-C in the loop) returns its
     rows so far with `stopped` set; one that an FMU ended (fmi2Terminated) ends normally, with its
     last row at that time and `ended_by` set. Raises FmiError if an FMU cannot be instantiated or
     initialized, Interrupted on Ctrl-C before the loop. `progress`, if given, has `start(n_steps)`
-    and is called with the number of steps done every so often."""
+    and is called with the number of steps done every so often. `drives` sets free inputs from
+    functions of time (see master.drive)."""
+    drives = checked(scenario, drives)
     exp = scenario.experiment
     recorded = scenario.recorded_variables()
     every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
@@ -40,13 +44,17 @@ def run(scenario: Scenario, progress=None) -> Result:
         exchange = Exchange(instances, scenario.connections, recorded)
         stages = [(inst, exchange.feeds[name], inst.stepper(), exchange.readers.get(name))
                   for name, inst in instances.items()]
+        writers = DriveWriters(instances, drives)
+        if (failure := writers.write(exp.start, 0.0)) is not None:
+            raise failure.instance.failure(failure.function, failure.status, exp.start)
         _initialize(stages, exp.start)
         _stop_if(interrupted, "during initialization")
         recorder = Recorder(exchange, exp.n_steps, every)
         if progress is not None:
             progress.start(exp.n_steps)
-        stopped = time_loop(POLICIES[exp.algorithm](stages), exchange, recorder, exp.start, exp.step, exp.n_steps,
-                            interrupted, progress)
+        policy = POLICIES[exp.algorithm](stages)
+        policy = Driven(policy, writers) if drives else policy
+        stopped = time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress)
         ended_by = stopped if isinstance(stopped, EndedBy) else None
         result = recorder.result(exchange, recorded, exp.start, exp.step, None if ended_by else stopped)
         result.ended_by = ended_by

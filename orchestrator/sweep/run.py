@@ -19,7 +19,7 @@ from ..errors import OrchestratorError
 from ..files import atomic_write
 from ..signals import check_stop
 from .cache import CACHE_FOLDER, SweepCache, file_digest, variant_key
-from .executors import LocalPoolExecutor, SerialExecutor, WorkerLost
+from .executors import WorkerLost, executor_for
 from .spec import Sweep, Variant
 from .variant import VariantJob, failed, run_variant
 
@@ -110,14 +110,8 @@ def _row(sweep: Sweep, variant: Variant, record: dict[str, Any]) -> dict[str, An
 
 
 def _executor(workers: int | None, dask: str | None, sweep: Sweep, digests: dict[str, str], retries: int):
-    if dask:
-        from .executors.dask import DaskExecutor
-
-        files = {digests[name]: c.fmu for name, c in sweep.scenario.components.items()}
-        return DaskExecutor(dask, files, retries=retries)
-    if workers == 1:
-        return SerialExecutor()
-    return LocalPoolExecutor(workers, retries=retries)
+    files = {digests[name]: c.fmu for name, c in sweep.scenario.components.items()}
+    return executor_for(workers, dask, files, retries)
 
 
 def _progress(label: str, total: int, enabled: bool):

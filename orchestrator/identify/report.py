@@ -1,0 +1,92 @@
+"""A campaign's files: frequency_response.csv, features.csv, bode.png (and reading the CSV back)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..files import atomic_write
+from .campaign import Campaign
+from .steady_state import unwrap_degrees
+
+RESPONSE_CSV, FEATURES_CSV, BODE_PNG = "frequency_response.csv", "features.csv", "bode.png"
+PER_OUTPUT = ("gain", "phase_deg", "settled", "distortion", "amplitude_change")
+FEATURE_COLUMNS = ("output", "kind", "frequency_hz", "gain", "uncertainty_hz", "bracket_lo_hz", "bracket_hi_hz",
+                   "experiments", "settled")
+
+
+def _text(rows: list[list]) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    for row in rows:
+        writer.writerow(["" if v is None else ("true" if v is True else "false" if v is False else
+                                               repr(v) if isinstance(v, float) else v) for v in row])
+    return out.getvalue()
+
+
+def write_response_csv(campaign: Campaign, path: Path) -> Path:
+    """One row per measured frequency (grid and refinement, ascending): per output its gain, phase
+    (degrees, continuous along the rows), settled, distortion and the second amplitude's change."""
+    names = campaign.experiment.outputs
+    f = sorted(campaign.points)
+    phases = {name: unwrap_degrees([campaign.points[x].outputs[name].phase_deg for x in f]) for name in names}
+    rows = [["frequency_hz", "point", *[f"{n}.{c}" for n in names for c in PER_OUTPUT]]]
+    for i, x in enumerate(f):
+        row = [x, "grid" if x in campaign.grid else "refinement"]
+        for name in names:
+            o = campaign.points[x].outputs[name]
+            change = campaign.amplitude_change(name, x)
+            row += [o.gain, float(phases[name][i]), o.settled, o.distortion, None if math.isnan(change) else change]
+        rows.append(row)
+    return atomic_write(path, _text(rows))
+
+
+def write_features_csv(campaign: Campaign, path: Path) -> Path:
+    rows = [list(FEATURE_COLUMNS)]
+    for name, features in campaign.features.items():
+        for x in features:
+            rows.append([name, x.kind, x.frequency, x.gain, x.uncertainty, *x.bracket, len(x.samples),
+                         campaign.settled_between(name, *x.bracket)])
+    return atomic_write(path, _text(rows))
+
+
+def read_response_csv(path: str | Path, output: str) -> tuple[np.ndarray, np.ndarray]:
+    """(f in Hz, complex H) of `output` from a frequency_response.csv; ValueError if it has none."""
+    with Path(path).open(encoding="utf-8", newline="") as source:
+        rows = list(csv.DictReader(source))
+    columns = (f"{output}.gain", f"{output}.phase_deg")
+    if not rows or any(c not in rows[0] for c in ("frequency_hz", *columns)):
+        raise ValueError(f"{path}: no columns frequency_hz, {', '.join(columns)}")
+    f = np.array([float(r["frequency_hz"]) for r in rows])
+    h = np.array([float(r[columns[0]]) * np.exp(1j * np.radians(float(r[columns[1]]))) for r in rows])
+    return f, h
+
+
+def plot_bode(campaign: Campaign, path: Path, title: str = "") -> Path:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(8, 6), layout="constrained")
+    FigureCanvasAgg(figure)
+    gain_ax, phase_ax = figure.subplots(2, 1, sharex=True)
+    for name in campaign.experiment.outputs:
+        f, h = campaign.response(name)
+        line, = gain_ax.loglog(f, np.abs(h), ".-", linewidth=0.8, label=name)
+        phase_ax.semilogx(f, unwrap_degrees(np.degrees(np.angle(h))), ".-", linewidth=0.8, color=line.get_color())
+        for x in campaign.features.get(name, []):
+            gain_ax.axvline(x.frequency, color=line.get_color(), linestyle=":" if x.kind == "dip" else "--",
+                            linewidth=0.8)
+            gain_ax.annotate(f"{x.kind} {x.frequency:.4g} Hz", (x.frequency, x.gain), fontsize=7)
+    gain_ax.set_ylabel("gain")
+    gain_ax.legend(fontsize=8)
+    phase_ax.set_ylabel("phase [deg]")
+    phase_ax.set_xlabel("frequency [Hz]")
+    for ax in (gain_ax, phase_ax):
+        ax.grid(True, which="both", alpha=0.3)
+    figure.suptitle(title or f"{campaign.experiment.input} -> outputs, amplitude {campaign.amplitude:g}", fontsize=9)
+    figure.savefig(path, dpi=100)
+    return path
