@@ -3,6 +3,7 @@ experiments on one free input of any FMU; DIR/frequency_response.csv, features.c
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from pathlib import Path
@@ -44,6 +45,8 @@ def add_arguments(parser) -> None:
                         help="second amplitude for the nonlinearity check (default 2 x amplitude; 0: none)")
     parser.add_argument("--rtol", type=float, default=1e-4,
                         help="relative uncertainty at which a peak's or dip's refinement stops (default 1e-4)")
+    parser.add_argument("--max-time", type=float,
+                        help="s: the longest run a frequency may take to settle (default 240)")
     parser.add_argument("--passes", type=int, default=6,
                         help="refinement passes per peak or dip, 3 experiments each (default 6; 0: grid only)")
     add_set_argument(parser)
@@ -59,6 +62,8 @@ def _checked(args) -> float:
     second = 2 * args.amplitude if args.check_amplitude is None else args.check_amplitude
     if not (math.isfinite(second) and second >= 0) or second == args.amplitude:
         raise UserError(f"--check-amplitude {second:g}: need a finite value >= 0 other than --amplitude")
+    if args.max_time is not None and not (math.isfinite(args.max_time) and args.max_time > 0):
+        raise UserError(f"--max-time {args.max_time}: need a finite value > 0 s")
     if args.passes < 0:
         raise UserError(f"--passes {args.passes}: need 0 or more")
     if not (math.isfinite(args.rtol) and args.rtol > 0):
@@ -86,11 +91,12 @@ def main(args) -> int:
         write_features_csv,
         write_response_csv,
     )
-    from ..identify.sine_runs import sine_experiment
+    from ..identify.sine_runs import DEFAULT_CRITERIA, sine_experiment
 
     second = _checked(args)
     frequencies = grid(band(args.band), args.points)
-    experiment = sine_experiment(_load(args), args.input, args.output)
+    criteria = dataclasses.replace(DEFAULT_CRITERIA, max_time=args.max_time or DEFAULT_CRITERIA.max_time)
+    experiment = sine_experiment(_load(args), args.input, args.output, criteria)
     out = output_dir(args.out)
     for name in (RESPONSE_CSV, FEATURES_CSV, BODE_PNG):
         free_for_file(out / name)

@@ -68,10 +68,14 @@ def run_campaign(experiment: SineExperiment, frequencies, amplitude: float, chec
 
 
 def _located(campaign: Campaign, name: str, measured: list[float], executor, rtol: float, passes: int) -> list[Feature]:
-    if len(measured) < 3:
-        campaign.notes.append(f"{name}: fewer than 3 measured grid points, no features")
+    settled = [f for f in measured if campaign.points[f].outputs[name].settled]
+    if len(settled) < len(measured):
+        campaign.notes.append(f"{name}: {len(measured) - len(settled)} grid points did not settle; features "
+                              "are located without them")
+    if len(settled) < 3:
+        campaign.notes.append(f"{name}: fewer than 3 settled grid points, no features")
         return []
-    f, h = campaign.response(name, measured)
+    f, h = campaign.response(name, settled)
     noise = campaign.experiment.criteria.amplitude_rtol
     located = []
     for feature in find_features(f, h, noise=noise):
@@ -94,8 +98,8 @@ def _measure(campaign: Campaign, name: str, executor):
                 campaign.failures[f] = outcome
                 raise RuntimeError(outcome)
             campaign.points[f] = outcome
-            if not outcome.outputs[name].settled:  # its gain would mislead the vertex: keep what is sure
-                raise RuntimeError(f"the response at {f:.6g} Hz did not settle")
-        return np.array([campaign.points[float(f)].outputs[name].response for f in frequencies])
+        # an unsettled gain (next to an undamped pole) would mislead the vertex: nan, left out by refine
+        return np.array([campaign.points[float(f)].outputs[name].response
+                         if campaign.points[float(f)].outputs[name].settled else np.nan for f in frequencies])
 
     return measure

@@ -14,6 +14,11 @@ bracket would only let the noise move the vertex further).
 The uncertainty estimates the parabola's error once the samples resolve the feature (after a
 refinement pass or two); on a coarse grid, next to a pole or another feature, it can be far too
 small, and only the bracket bounds the location (for a gain unimodal within it).
+
+With complex samples a resonance is located on 1/H instead: the minimum of |1/H| along the complex
+quadratic in f^2 through the three samples. An undamped mode's 1/H is linear in f^2 and zero at the
+pole, so samples well away from it locate it (no sample needs to be near an undamped pole, where a
+sine response never settles), where the parabola in 1/|H|^2 needs samples close around the pole.
 """
 
 from __future__ import annotations
@@ -106,8 +111,38 @@ def _polynomial_extreme(x: np.ndarray, z: np.ndarray, lo: float, hi: float) -> f
     return float(inside[np.argmin(poly(inside))]) if inside.size else math.nan
 
 
+def _complex_minimum(x: np.ndarray, w: np.ndarray, lo: float, hi: float) -> tuple[float, float]:
+    """(x, |p(x)|) at the minimum in [lo, hi] of |p| for the complex polynomial p through (x, w)."""
+    centre, scale = x.mean(), (x[-1] - x[0]) / 2
+    p = np.polyfit((x - centre) / scale, w, len(x) - 1)
+    squared = np.polymul(p, np.conj(p)).real  # |p|^2 on the real axis, a real polynomial
+    ends = (np.array([lo, hi]) - centre) / scale
+    roots = np.roots(np.polyder(squared))
+    real = roots[np.abs(roots.imag) <= 1e-9].real
+    candidates = np.concatenate([ends, real[(real >= ends[0]) & (real <= ends[1])]])
+    best = candidates[np.argmin(np.polyval(squared, candidates))]
+    return float(centre + scale * best), float(math.sqrt(max(np.polyval(squared, best), 0.0)))
+
+
+def _complex_peak(x: np.ndarray, w: np.ndarray, i: int, wide: slice) -> tuple[float, float, float] | None:
+    """(location, gain, disagreement) of a resonance from the complex 1/H, or None if it has no
+    minimum strictly inside the bracket. 1/H of an undamped mode is linear in f^2 and zero at the
+    pole: the complex quadratic through three samples finds it from samples well away from it."""
+    x3 = x[i - 1 : i + 2]
+    at, value = _complex_minimum(x3, w[i - 1 : i + 2], x3[0], x3[2])
+    if not x3[0] < at < x3[2]:
+        return None
+    located = math.sqrt(at)
+    again = _complex_minimum(x[wide], w[wide], x3[0], x3[2])[0] if x[wide].size >= 4 else math.nan
+    disagreement = abs(located - math.sqrt(again)) if math.isfinite(again) and again > 0 else float(
+        math.sqrt(x3[2]) - math.sqrt(x3[0])) / 2
+    return located, (1.0 / value if value > 0 else math.inf), disagreement
+
+
 def _estimate(kind: str, samples: tuple[tuple[float, complex], ...], noise: float, evaluations: int = 0) -> Feature:
-    """The feature from its samples around the extreme one."""
+    """The feature from its samples around the extreme one (non-finite samples, measurements that
+    could not be made, are left out)."""
+    samples = tuple(s for s in samples if np.isfinite(s[1]))
     f = np.array([s[0] for s in samples])
     gain = np.abs(np.array([s[1] for s in samples]))
     i = int(np.argmax(gain) if kind == "peak" else np.argmin(gain))
@@ -130,6 +165,9 @@ def _estimate(kind: str, samples: tuple[tuple[float, complex], ...], noise: floa
     eps, s_x = 2 * noise * float(np.max(z3)), float(x3[2] - x3[0]) / 2
     from_noise = (eps / (2 * abs(curvature) * s_x) / (2 * located) if curvature else half_width) if noise else 0.0
     at_gain = (1.0 / math.sqrt(value) if value > 0 else math.inf) if kind == "peak" else math.sqrt(max(value, 0.0))
+    h = np.array([s[1] for s in samples])
+    if kind == "peak" and np.iscomplexobj(h) and (pole := _complex_peak(x, 1.0 / h, i, wide)) is not None:
+        located, at_gain, disagreement = pole
     return Feature(kind, located, at_gain, disagreement, from_noise, (float(f[i - 1]), float(f[i + 1])), samples,
                    evaluations, noise)
 
@@ -156,6 +194,6 @@ def refine(feature: Feature, measure: Measure, rtol: float = 1e-5, min_passes: i
             break
         for f, value in zip(new.tolist(), np.atleast_1d(measure(new)).tolist()):
             samples[f] = value
-        inside = tuple((f, samples[f]) for f in sorted(samples) if lo <= f <= hi)
+        inside = tuple((f, samples[f]) for f in sorted(samples) if lo <= f <= hi)  # nan ones dropped there
         current = _estimate(current.kind, inside, current.noise, current.evaluations + new.size)
     return replace(current, samples=tuple(sorted(samples.items())))

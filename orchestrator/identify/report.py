@@ -24,7 +24,7 @@ def _text(rows: list[list]) -> str:
     writer = csv.writer(out, lineterminator="\n")
     for row in rows:
         writer.writerow(["" if v is None else ("true" if v is True else "false" if v is False else
-                                               repr(v) if isinstance(v, float) else v) for v in row])
+                                               repr(float(v)) if isinstance(v, float) else v) for v in row])
     return out.getvalue()
 
 
@@ -40,7 +40,8 @@ def write_response_csv(campaign: Campaign, path: Path) -> Path:
         for name in names:
             o = campaign.points[x].outputs[name]
             change = campaign.amplitude_change(name, x)
-            row += [o.gain, float(phases[name][i]), o.settled, o.distortion, None if math.isnan(change) else change]
+            row += [float(o.gain), float(phases[name][i]), bool(o.settled), float(o.distortion),
+                    None if math.isnan(change) else float(change)]
         rows.append(row)
     return atomic_write(path, _text(rows))
 
