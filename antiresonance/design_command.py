@@ -34,31 +34,30 @@ def add_arguments(parser) -> None:
                         help="a frequency_response.csv to design from, instead of measuring")
     parser.add_argument("--band", default="0.5:10", help="measurement band LOW:HIGH in Hz (default 0.5:10)")
     parser.add_argument("--points", type=int, default=25, help="measurement grid points (default 25)")
-    parser.add_argument("--amplitude", type=float, help="measurement sine amplitude (needed unless --response)")
+    parser.add_argument("--peak-torque", type=float, required=True,
+                        help="the RIO's peak output 2g, in the input's unit (the paper: 2e-5 N*m)")
+    parser.add_argument("--amplitude", type=float,
+                        help="measurement sine amplitude (default 4/pi x peak torque: the fundamental of the "
+                             "RIO's near-square output, so P is measured where the loop will run)")
     parser.add_argument("--passes", type=int, default=6, help="refinement passes of the dip (default 6)")
-    parser.add_argument("--peak-torque", type=float,
-                        help="the RIO's peak output 2g (default: twice the measurement amplitude)")
     parser.add_argument("--speed", metavar="VARIABLE", help="a plant output whose mean is reported as the speed")
     parser.add_argument("--stop", type=float, default=40.0, help="closed-loop run length in s (default 40)")
     add_set_argument(parser)
     add_where_arguments(parser)
 
 
-def _check(args) -> float:
-    """The peak torque; UserError on bad options."""
+def _check(args) -> None:
+    """UserError on bad options; the measurement amplitude defaults to the RIO's fundamental."""
     check_where(args)
-    if args.response is None and args.amplitude is None:
-        raise UserError("--amplitude is needed to measure the response (or give --response CSV)")
     for option, value in (("--amplitude", args.amplitude), ("--peak-torque", args.peak_torque),
                           ("--stop", args.stop)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise UserError(f"{option} {value}: need a finite value > 0")
-    peak = args.peak_torque or (2 * args.amplitude if args.amplitude else None)
-    if peak is None:
-        raise UserError("--peak-torque is needed with --response (no measurement amplitude to scale by)")
     if args.points < 3 or args.passes < 0:
         raise UserError("--points needs at least 3 and --passes 0 or more")
-    return peak
+    if args.amplitude is None:
+        # harmonic balance uses P at the loop's own amplitude (a swimmer's P changes with its speed)
+        args.amplitude = 4 / math.pi * args.peak_torque
 
 
 def _response(args, scenario, out: Path):
@@ -116,7 +115,7 @@ def main(args) -> int:
     from .cpg_design import DesignError
     from .design_loop import design_for, design_report, run_loop, write_loops
 
-    peak = _check(args)
+    _check(args)
     scenario = load_scenario(args.scenario, parse_assignments(args.set))
     if args.plant not in scenario.components:
         raise UserError(f"--plant {args.plant}: no such component in {args.scenario}")
@@ -127,7 +126,7 @@ def main(args) -> int:
     f, h, dip, source = _response(args, scenario, out)
     ports = LoopPorts(args.plant, args.input, args.output, args.speed)
     try:
-        design = design_for(f, h, dip, peak)
+        design = design_for(f, h, dip, args.peak_torque)
         loops = write_loops(design, scenario, ports, out, args.stop, source)
         runs = {name: run_loop(text, path, ports) for name, (path, text) in loops.items()}
     except DesignError as exc:

@@ -15,10 +15,11 @@ The uncertainty estimates the parabola's error once the samples resolve the feat
 refinement pass or two); on a coarse grid, next to a pole or another feature, it can be far too
 small, and only the bracket bounds the location (for a gain unimodal within it).
 
-With complex samples a resonance is located on 1/H instead: the minimum of |1/H| along the complex
-quadratic in f^2 through the three samples. An undamped mode's 1/H is linear in f^2 and zero at the
-pole, so samples well away from it locate it (no sample needs to be near an undamped pole, where a
-sine response never settles), where the parabola in 1/|H|^2 needs samples close around the pole.
+With complex samples the location is the minimum of |1/H| (resonance) or |H| (anti-resonance)
+along the complex quadratic in f^2 through the three samples instead. An undamped mode's 1/H and an
+undamped zero's H are linear in f^2 and vanish there, so samples well away locate them (no sample
+needs to be near an undamped pole, where a sine response never settles), where the parabolas in
+1/|H|^2 and |H|^2 need samples close around the feature.
 """
 
 from __future__ import annotations
@@ -124,10 +125,11 @@ def _complex_minimum(x: np.ndarray, w: np.ndarray, lo: float, hi: float) -> tupl
     return float(centre + scale * best), float(math.sqrt(max(np.polyval(squared, best), 0.0)))
 
 
-def _complex_peak(x: np.ndarray, w: np.ndarray, i: int, wide: slice) -> tuple[float, float, float] | None:
-    """(location, gain, disagreement) of a resonance from the complex 1/H, or None if it has no
-    minimum strictly inside the bracket. 1/H of an undamped mode is linear in f^2 and zero at the
-    pole: the complex quadratic through three samples finds it from samples well away from it."""
+def _complex_extreme(x: np.ndarray, w: np.ndarray, i: int, wide: slice) -> tuple[float, float, float] | None:
+    """(location, |w| there, disagreement) of the minimum of |w| (w = 1/H at a resonance, H at an
+    anti-resonance), or None if it has none strictly inside the bracket. An undamped mode's 1/H
+    (an undamped zero's H) is linear in f^2 and zero there: the complex quadratic through three
+    samples finds it from samples well away from it."""
     x3 = x[i - 1 : i + 2]
     at, value = _complex_minimum(x3, w[i - 1 : i + 2], x3[0], x3[2])
     if not x3[0] < at < x3[2]:
@@ -136,7 +138,7 @@ def _complex_peak(x: np.ndarray, w: np.ndarray, i: int, wide: slice) -> tuple[fl
     again = _complex_minimum(x[wide], w[wide], x3[0], x3[2])[0] if x[wide].size >= 4 else math.nan
     disagreement = abs(located - math.sqrt(again)) if math.isfinite(again) and again > 0 else float(
         math.sqrt(x3[2]) - math.sqrt(x3[0])) / 2
-    return located, (1.0 / value if value > 0 else math.inf), disagreement
+    return located, value, disagreement
 
 
 def _estimate(kind: str, samples: tuple[tuple[float, complex], ...], noise: float, evaluations: int = 0) -> Feature:
@@ -166,8 +168,10 @@ def _estimate(kind: str, samples: tuple[tuple[float, complex], ...], noise: floa
     from_noise = (eps / (2 * abs(curvature) * s_x) / (2 * located) if curvature else half_width) if noise else 0.0
     at_gain = (1.0 / math.sqrt(value) if value > 0 else math.inf) if kind == "peak" else math.sqrt(max(value, 0.0))
     h = np.array([s[1] for s in samples])
-    if kind == "peak" and np.iscomplexobj(h) and (pole := _complex_peak(x, 1.0 / h, i, wide)) is not None:
-        located, at_gain, disagreement = pole
+    if np.iscomplexobj(h) and (found := _complex_extreme(x, 1.0 / h if kind == "peak" else h, i, wide)):
+        located, at_gain, disagreement = found
+        if kind == "peak":
+            at_gain = 1.0 / at_gain if at_gain > 0 else math.inf
     return Feature(kind, located, at_gain, disagreement, from_noise, (float(f[i - 1]), float(f[i + 1])), samples,
                    evaluations, noise)
 
@@ -176,7 +180,8 @@ def refine(feature: Feature, measure: Measure, rtol: float = 1e-5, min_passes: i
            step_fraction: float = 0.125) -> Feature:
     """The feature located again with new measurements near it, pass after pass.
 
-    Each pass measures at the estimate and at +-step_fraction of the bracket width around it; the
+    Each pass measures at the estimate (not for a resonance of complex samples, located on 1/H
+    without one at the pole) and at +-step_fraction of the bracket width around it; the
     new bracket is the pair of samples around the extreme one. After min_passes (a coarse grid's
     uncertainty is not to be trusted), stops when the uncertainty is below rtol * frequency, when
     the noise term dominates (shrinking the bracket would only make it worse), or after max_passes."""
@@ -189,7 +194,10 @@ def refine(feature: Feature, measure: Measure, rtol: float = 1e-5, min_passes: i
         lo, hi = current.bracket
         step = step_fraction * (hi - lo)
         centre = min(max(current.frequency, lo + step), hi - step)
-        new = np.array([f for f in (centre - step, centre, centre + step) if f not in samples])
+        # a resonance located on the complex 1/H needs no sample at the pole (an undamped one never settles)
+        on_pole = current.kind == "peak" and any(isinstance(v, complex) for _, v in current.samples)
+        wanted = (centre - step, centre + step) if on_pole else (centre - step, centre, centre + step)
+        new = np.array([f for f in wanted if f not in samples])
         if new.size == 0:
             break
         for f, value in zip(new.tolist(), np.atleast_1d(measure(new)).tolist()):

@@ -33,7 +33,7 @@ step = 1e-3
 def design(tmp_path, fmu, band: str, points: int, capsys):
     out = tmp_path / "design"
     code = main(["design-cpg", plant_scenario(tmp_path, fmu), "--plant", "plant", "--input", "u", "--output", "phi1",
-                 "--out", str(out), "--band", band, "--points", str(points), "--amplitude", "1e-6", "--passes", "3",
+                 "--out", str(out), "--band", band, "--points", str(points), "--passes", "3",
                  "--peak-torque", str(PAPER_PEAK_TORQUE), "--speed", "vx", "--workers", "2"])
     assert code == 0, capsys.readouterr().err
     report = (out / "design.md").read_text()
@@ -50,7 +50,8 @@ def test_three_link_design_entrains_at_the_anti_resonance_and_swims_faster(tmp_p
     out, report = design(tmp_path, built_fmus["Swimmer"], "2:5", 7, capsys)
     target = table_value(report, "measured first anti-resonance")
     achieved = table_value(report, "achieved closed-loop frequency")
-    assert target == pytest.approx(3.23, rel=0.01)  # the wet chain's dip at rest (dry: 3.26 Hz)
+    # measured at the RIO's own torque amplitude, while swimming: the paper's ~3.2 Hz (3.23 Hz at rest)
+    assert 3.1 < target < 3.5
     assert achieved == pytest.approx(target, rel=0.05)
     with_w, without_w = table_value(report, "mean speed with W"), table_value(report, "mean speed without W")
     assert with_w > without_w
@@ -64,3 +65,11 @@ def test_three_link_design_entrains_at_the_anti_resonance_and_swims_faster(tmp_p
     assert set(loop["components"]) == {"plant", "rio", "lag"}
     assert "# T = " in (out / "closed_loop.toml").read_text()  # every value explained
     load_scenario(out / "closed_loop.toml")  # a valid scenario on its own
+
+
+@pytest.mark.parametrize(("block", "band"), [("Swimmer4", "1.4:3.4"), ("Swimmer5", "1.0:2.6")])
+def test_longer_swimmers_entrain_at_their_own_anti_resonance(tmp_path, built_fmus, capsys, block, band):
+    _, report = design(tmp_path, built_fmus[block], band, 6, capsys)
+    target = table_value(report, "measured first anti-resonance")
+    assert abs(target / 3.23 - 1) > 0.2  # not the 3-link chain's
+    assert table_value(report, "achieved closed-loop frequency") == pytest.approx(target, rel=0.05)

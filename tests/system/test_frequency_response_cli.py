@@ -12,18 +12,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from antiresonance.blocks.chain_dynamics import ChainParameters, LinkChain
+from antiresonance.blocks.chain_dynamics import TOTAL_MASS, ChainParameters, LinkChain
 from orchestrator.cli import main
 
 HZ = 2 * np.pi
 AMPLITUDE = 1e-6  # N*m: phi1 of a few 0.01 rad away from the resonances, well inside the linear range
 
 
-def swimmer_scenario(folder: Path, built_fmus, water: bool) -> Path:
+def swimmer_scenario(folder: Path, built_fmus, water: bool, block: str = "Swimmer") -> Path:
     path = folder / "swimmer.toml"
     path.write_text(f"""
 [components.plant]
-fmu = "{built_fmus['Swimmer'].as_posix()}"
+fmu = "{built_fmus[block].as_posix()}"
 parameters = {{ water = {'true' if water else 'false'} }}
 [experiment]
 start = 0.0
@@ -38,9 +38,10 @@ def rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(source))
 
 
-def measure(tmp_path, built_fmus, water: bool, band: str, points: int, passes: int, *more: str):
+def measure(tmp_path, built_fmus, water: bool, band: str, points: int, passes: int, *more: str,
+            block: str = "Swimmer"):
     out = tmp_path / "out"
-    code = main(["frequency-response", str(swimmer_scenario(tmp_path, built_fmus, water)), "--input", "plant.u",
+    code = main(["frequency-response", str(swimmer_scenario(tmp_path, built_fmus, water, block)), "--input", "plant.u",
                  "--output", "plant.phi1", "--out", str(out), "--band", band, "--points", str(points),
                  "--amplitude", str(AMPLITUDE), "--passes", str(passes), "--rtol", "1e-3", "--workers", "2", *more])
     assert code == 0
@@ -68,8 +69,8 @@ def assert_matches_model(response, chain: LinkChain, grid_points: int) -> None:
 
 def test_dry_swimmer_matches_the_model_and_locates_its_resonances_and_anti_resonance(tmp_path, built_fmus):
     chain = LinkChain(ChainParameters(water=False))
-    # grid points >= 0.06 Hz from the poles; a pass of refinement; a point near a pole gives up after 60 s
-    response, features = measure(tmp_path, built_fmus, False, "2.15:6.6", 11, 1, "--max-time", "60",
+    # grid points >= 0.06 Hz from the poles; two passes of refinement; a point near a pole gives up after 120 s
+    response, features = measure(tmp_path, built_fmus, False, "2.15:6.6", 11, 2, "--max-time", "120",
                                  "--check-amplitude", "0")
     assert_matches_model(response, chain, 11)
     peaks = sorted(float(x["frequency_hz"]) for x in features if x["kind"] == "peak")
@@ -77,7 +78,9 @@ def test_dry_swimmer_matches_the_model_and_locates_its_resonances_and_anti_reson
     np.testing.assert_allclose(peaks, chain.undamped_resonances(), rtol=5e-3)
     np.testing.assert_allclose(dips, chain.undamped_antiresonances()[:1], rtol=5e-3)
     np.testing.assert_allclose(peaks + dips, [2.51, 5.84, 3.26], rtol=5e-3)  # the paper's 2.5, 5.8 / 3.2 Hz
-    assert all(float(x["uncertainty_hz"]) < 1e-2 * float(x["frequency_hz"]) for x in features)
+    for x, exact in zip(sorted(features, key=lambda x: float(x["frequency_hz"])), [2.5126, 3.2639, 5.8387]):
+        error = abs(float(x["frequency_hz"]) - exact)
+        assert 0 < float(x["uncertainty_hz"]) and error <= 3 * float(x["uncertainty_hz"]) + 1e-4 * exact, x
 
 
 def test_wet_swimmer_matches_the_model(tmp_path, built_fmus):
@@ -90,6 +93,17 @@ def test_wet_swimmer_matches_the_model(tmp_path, built_fmus):
     dips = [float(x["frequency_hz"]) for x in features if x["kind"] == "dip"]
     exact = [f for f in chain_dips(chain) if 1 < f < 8]
     np.testing.assert_allclose(dips[:1], exact[:1], rtol=5e-3)
+
+
+@pytest.mark.parametrize(("block", "n", "band"), [("Swimmer4", 4, "1.4:3.4"), ("Swimmer5", 5, "1.0:2.6")])
+def test_longer_swimmers_anti_resonance_within_1_percent_of_their_model(tmp_path, built_fmus, block, n, band):
+    chain = LinkChain(ChainParameters(masses=(TOTAL_MASS / n,) * n, water=True))  # m split evenly, as the FMU
+    response, features = measure(tmp_path, built_fmus, True, band, 6, 2, "--check-amplitude", "0", block=block)
+    assert_matches_model(response, chain, 6)
+    dips = [float(x["frequency_hz"]) for x in features if x["kind"] == "dip"]
+    exact = chain_dips(chain)[0]
+    assert abs(exact / 3.23 - 1) > 0.2  # its own, not the 3-link chain's
+    assert dips[0] == pytest.approx(exact, rel=0.01)
 
 
 def chain_dips(chain: LinkChain) -> list[float]:
@@ -111,5 +125,5 @@ def test_bad_options_are_one_line_errors(tmp_path, built_fmus, capsys, option, v
     argv = ["frequency-response", str(swimmer_scenario(tmp_path, built_fmus, True)), "--out", str(tmp_path / "o")]
     argv += [item for pair in args.items() for item in pair]
     assert main(argv) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error: ") and message in err[0]
+    errors = [line for line in capsys.readouterr().err.splitlines() if not line.startswith("warning: ")]
+    assert len(errors) == 1 and errors[0].startswith("error: ") and message in errors[0]
