@@ -108,8 +108,8 @@ def _measure(args, scenario, out: Path, name: str):
 
 
 def main(args) -> int:
-    from orchestrator.formats.loading import load_scenario
     from orchestrator.formats.overrides import parse_assignments
+    from orchestrator.loading import load_scenario
 
     from .closed_loop import LoopPorts
     from .cpg_design import DesignError

@@ -12,9 +12,9 @@ import numpy as np
 
 from orchestrator.analysis.metrics import dominant_frequency, mean_over_periods
 from orchestrator.files import atomic_write
-from orchestrator.formats.loading import parse_scenario
 from orchestrator.identify.features import Feature, find_features
 from orchestrator.identify.interpolant import ResponseInterpolant
+from orchestrator.loading import parse_scenario
 from orchestrator.model.scenario import Scenario
 
 from .closed_loop import LoopPorts, closed_loop_toml

@@ -73,8 +73,8 @@ def _checked(args) -> float:
 
 def _load(args):
     """The scenario with --set applied; its warnings printed, but for the driven input's 'not connected'."""
-    from ..formats.loading import load_scenario
     from ..formats.overrides import parse_assignments
+    from ..loading import load_scenario
 
     scenario = load_scenario(args.scenario, parse_assignments(args.set))
     print_warnings(w for w in scenario.warnings if f"input {args.input} is not connected" not in w)

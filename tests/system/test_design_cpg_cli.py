@@ -10,7 +10,7 @@ import tomllib
 import pytest
 
 from orchestrator.cli import main
-from orchestrator.formats.loading import load_scenario
+from orchestrator.loading import load_scenario
 from tests.fixtures.paths import SCENARIOS
 
 PAPER_PEAK_TORQUE = 2e-5  # N*m, 2 g with the paper's g = 1e-5

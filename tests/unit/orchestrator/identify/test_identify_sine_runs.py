@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from orchestrator.errors import UserError
-from orchestrator.formats.loading import parse_scenario
 from orchestrator.identify.sine_runs import PointJob, SineDrive, measure_points, run_point, sine_experiment
+from orchestrator.loading import parse_scenario
 from orchestrator.master import run
 from orchestrator.sweep.executors import SerialExecutor
 
