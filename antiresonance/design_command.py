@@ -123,9 +123,9 @@ def main(args) -> int:
     for name in FILES:
         free_for_file(out / name)
     started = time.perf_counter()
-    f, h, dip, source = _response(args, scenario, out)
     ports = LoopPorts(args.plant, args.input, args.output, args.speed)
     try:
+        f, h, dip, source = _response(args, scenario, out)
         design = design_for(f, h, dip, args.peak_torque)
         loops = write_loops(design, scenario, ports, out, args.stop, source)
         runs = {name: run_loop(text, path, ports) for name, (path, text) in loops.items()}

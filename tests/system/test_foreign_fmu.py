@@ -158,3 +158,33 @@ def test_fmu_runs_alone_with_fmpy_simulate(built_fmus, tmp_path, name, start_val
     else:  # the oscillator oscillates, the driven swimmer bends
         signal = columns["y"] if name == "Rio" else columns["phi1"]
         assert np.ptp(signal) > 0
+
+
+def test_frequency_response_of_the_c_fmu_is_its_exact_sampled_lag(c_first_order, tmp_path, capsys):
+    """`frequency-response` knows nothing of this FMU: the C lag's measured points are the discrete
+    response of its exact held-input update, and it has no peak or dip to report."""
+    import csv
+
+    from orchestrator.cli import main
+    from tests.unit.orchestrator.identify.test_identify_sine_runs import sampled_lag_response
+
+    scenario = tmp_path / "c_lag.toml"
+    scenario.write_text(f'[components.lag]\nfmu = "{c_first_order.as_posix()}"\n'
+                        "[experiment]\nstart = 0.0\nstop = 1.0\nstep = 1e-3\n")
+    out = tmp_path / "out"
+    assert main(["frequency-response", str(scenario), "--input", "lag.u", "--output", "lag.y", "--out", str(out),
+                 "--band", "0.5:20", "--points", "4", "--amplitude", "0.5", "--workers", "1"]) == 0
+    with (out / "frequency_response.csv").open() as source:
+        rows = list(csv.DictReader(source))
+    assert len(rows) == 4
+    for row in rows:
+        exact = sampled_lag_response(K, T, 1e-3, float(row["frequency_hz"]))
+        assert float(row["lag.y.gain"]) == pytest.approx(abs(exact), rel=1e-6)
+        assert float(row["lag.y.phase_deg"]) == pytest.approx(math.degrees(np.angle(exact)), abs=1e-4)
+        assert float(row["lag.y.amplitude_change"]) < 1e-9  # linear
+    assert (out / "features.csv").read_text().count("\n") == 1  # the header only
+    # design-cpg finds no anti-resonance to aim at: one line, exit 2
+    code = main(["design-cpg", str(scenario), "--plant", "lag", "--input", "u", "--output", "y", "--out",
+                 str(tmp_path / "design"), "--response", str(out / "frequency_response.csv"), "--peak-torque", "1"])
+    errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error: ")]
+    assert code == 2 and len(errors) == 1 and "no anti-resonance" in errors[0]
