@@ -38,13 +38,15 @@ def _inline(values: dict) -> str:
 
 
 def closed_loop_toml(design: RioDesign, plant: Component, ports: LoopPorts, step: float, stop: float,
-                     filtered: bool = True, source: str = "") -> str:
+                     filtered: bool = True, source: str = "", antiresonance_hz: float | None = None) -> str:
     """Scenario TOML of the designed loop (filtered) or of the same RIO fed straight by the output."""
     p, rio_in = ports.plant, "lag.u" if filtered else "rio.u"
+    dip = design.target_hz if antiresonance_hz is None else antiresonance_hz
     lines = [f"# Written by `orchestrator design-cpg`{f' from {source}' if source else ''}.",
-             f"# Aimed at the measured first anti-resonance {design.target_hz:.6g} Hz of {p}.{ports.input} -> "
-             f"{p}.{ports.output};",
-             f"# section 4's harmonic balance on the measured response predicts {design.predicted_hz:.6g} Hz.",
+             f"# For the measured first anti-resonance {dip:.6g} Hz of {p}.{ports.input} -> {p}.{ports.output}:",
+             f"# section 4's harmonic balance on the measured response balances at {design.predicted_hz:.6g} Hz"
+             + ("" if abs(design.target_hz - dip) < 1e-9 * dip else
+                " (aimed off the anti-resonance so that the co-simulated loop lands on it)") + ".",
              f'description = "{"RIO + lag" if filtered else "RIO without the lag"} on {p}, designed for '
              f'{design.target_hz:.4g} Hz"',
              "connections = [",

@@ -113,7 +113,7 @@ def main(args) -> int:
 
     from .closed_loop import LoopPorts
     from .cpg_design import DesignError
-    from .design_loop import design_for, design_report, run_loop, write_loops
+    from .design_loop import aimed_design, design_report
 
     _check(args)
     scenario = load_scenario(args.scenario, parse_assignments(args.set))
@@ -126,15 +126,14 @@ def main(args) -> int:
     ports = LoopPorts(args.plant, args.input, args.output, args.speed)
     try:
         f, h, dip, source = _response(args, scenario, out)
-        design = design_for(f, h, dip, args.peak_torque)
-        loops = write_loops(design, scenario, ports, out, args.stop, source)
-        runs = {name: run_loop(text, path, ports) for name, (path, text) in loops.items()}
+        design, runs, tried = aimed_design(f, h, dip.frequency, args.peak_torque, scenario, ports, out, args.stop,
+                                           source)
     except DesignError as exc:
         raise UserError(str(exc)) from None
-    report = atomic_write(out / "design.md", design_report(design, dip, runs, ports, source))
+    report = atomic_write(out / "design.md", design_report(design, dip.frequency, dip, runs, ports, source, tried))
     achieved = runs["closed_loop"].frequency_hz
-    print(f"anti-resonance {design.target_hz:.6g} Hz; predicted {design.predicted_hz:.6g} Hz; achieved "
-          f"{achieved:.6g} Hz ({100 * (achieved / design.target_hz - 1):+.2f} %); without W "
+    print(f"anti-resonance {dip.frequency:.6g} Hz; aimed at {design.predicted_hz:.6g} Hz; achieved "
+          f"{achieved:.6g} Hz ({100 * (achieved / dip.frequency - 1):+.2f} %) after {len(tried)} tries; without W "
           f"{runs['unfiltered_loop'].frequency_hz:.6g} Hz; wrote {report} in {time.perf_counter() - started:.1f} s")
     return 0
 

@@ -4,7 +4,6 @@ and design.md."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +20,8 @@ from .closed_loop import LoopPorts, closed_loop_toml
 from .cpg_design import DesignError, RioDesign, design_rio
 
 SETTLE_SHARE = 0.25  # the last quarter of a closed-loop run is its steady part
+REAIM_TOLERANCE = 0.01  # relative miss of the co-simulated loop that triggers another aim
+REAIM_STEPS = 3  # at most, each one closed-loop run
 
 
 @dataclass(frozen=True)
@@ -64,27 +65,61 @@ def _measured(scenario: Scenario, result, ports: LoopPorts) -> LoopRun:
     return LoopRun(frequency, speed, float(np.ptp(y[last]) / 2))
 
 
-def write_loops(design: RioDesign, scenario: Scenario, ports: LoopPorts, out: Path, stop: float,
-                source: str) -> dict[str, tuple[Path, str]]:
-    """DIR/closed_loop.toml and DIR/unfiltered_loop.toml: {name: (path, text)}."""
-    plant = scenario.components[ports.plant]
-    step = scenario.experiment.step
-    written = {}
-    for name, filtered in (("closed_loop", True), ("unfiltered_loop", False)):
-        text = closed_loop_toml(design, plant, ports, step, stop, filtered, source)
-        written[name] = (atomic_write(out / f"{name}.toml", text), text)
-    return written
+def write_loop(design: RioDesign, scenario: Scenario, ports: LoopPorts, out: Path, stop: float, source: str,
+               filtered: bool, antiresonance_hz: float) -> tuple[Path, str]:
+    """DIR/closed_loop.toml (filtered) or DIR/unfiltered_loop.toml: (path, text)."""
+    text = closed_loop_toml(design, scenario.components[ports.plant], ports, scenario.experiment.step, stop,
+                            filtered, source, antiresonance_hz)
+    name = "closed_loop" if filtered else "unfiltered_loop"
+    return atomic_write(out / f"{name}.toml", text), text
 
 
-def design_report(design: RioDesign, dip: Feature | None, loops: dict[str, LoopRun], ports: LoopPorts,
-                  source: str) -> str:
+def _next_aim(tried: list[tuple[float, float]], target: float, band: tuple[float, float]) -> float:
+    """The aim whose loop should land on `target`: a secant through the last two (aim, achieved),
+    or the last aim shifted by the miss; kept inside the measured band."""
+    aim, achieved = tried[-1]
+    if len(tried) > 1 and tried[-2][1] != achieved:
+        slope = (achieved - tried[-2][1]) / (aim - tried[-2][0])
+        aim = aim + (target - achieved) / slope
+    else:
+        aim = aim + (target - achieved)
+    lo, hi = band
+    return min(max(aim, lo + 0.01 * (hi - lo)), hi - 0.01 * (hi - lo))
+
+
+def aimed_design(f, h, target: float, peak_torque: float, scenario: Scenario, ports: LoopPorts, out: Path,
+                 stop: float, source: str) -> tuple[RioDesign, dict[str, LoopRun], list[tuple[float, float]]]:
+    """Design for `target`, co-simulate, and while the loop misses it by more than REAIM_TOLERANCE
+    (what harmonic balance neglects: the torque's harmonics, the RIO's finite gain, a speed that
+    changes P), aim again; then the same RIO without W. Returns the design, the runs, the
+    (aim, achieved) pairs tried."""
+    tried: list[tuple[float, float]] = []
+    runs: dict[float, tuple[RioDesign, LoopRun]] = {}
+    aim = target
+    for _ in range(1 + REAIM_STEPS):
+        design = design_for(f, h, aim, peak_torque)
+        path, text = write_loop(design, scenario, ports, out, stop, source, True, target)
+        runs[aim] = (design, run_loop(text, path, ports))
+        tried.append((aim, runs[aim][1].frequency_hz))
+        if abs(tried[-1][1] / target - 1) <= REAIM_TOLERANCE:
+            break
+        aim = _next_aim(tried, target, (float(f[0]), float(f[-1])))
+    best = min(tried, key=lambda pair: abs(pair[1] - target))[0]
+    design, filtered = runs[best]
+    write_loop(design, scenario, ports, out, stop, source, True, target)  # the closest one is the file kept
+    path, text = write_loop(design, scenario, ports, out, stop, source, False, target)
+    return design, {"closed_loop": filtered, "unfiltered_loop": run_loop(text, path, ports)}, tried
+
+
+def design_report(design: RioDesign, target: float, dip: Feature | None, loops: dict[str, LoopRun],
+                  ports: LoopPorts, source: str, tried: list[tuple[float, float]]) -> str:
     filtered, direct = loops["closed_loop"], loops["unfiltered_loop"]
-    error = filtered.frequency_hz / design.target_hz - 1
+    error = filtered.frequency_hz / target - 1
     located = f" +- {dip.uncertainty:.2g} Hz" if dip is not None else ""
     lines = [f"# RIO + lag design for {ports.plant}.{ports.input} -> {ports.plant}.{ports.output}", "",
              f"Response: {source}.", "",
              "| quantity | value |", "| --- | --- |",
-             f"| measured first anti-resonance | {design.target_hz:.6g} Hz{located} |",
+             f"| measured first anti-resonance | {target:.6g} Hz{located} |",
              f"| predicted closed-loop frequency (harmonic balance, measured P) | {design.predicted_hz:.6g} Hz |",
              f"| achieved closed-loop frequency (closed_loop.toml) | {filtered.frequency_hz:.6g} Hz "
              f"({100 * error:+.2f} % from the anti-resonance) |",
@@ -92,7 +127,12 @@ def design_report(design: RioDesign, dip: Feature | None, loops: dict[str, LoopR
     if filtered.speed is not None:
         lines += [f"| mean speed with W | {filtered.speed:.4g} |", f"| mean speed without W | {direct.speed:.4g} |"]
     lines += [f"| {ports.output} amplitude with / without W | {filtered.amplitude:.4g} / {direct.amplitude:.4g} |",
-              "", "## Parameters", ""]
+              "", "## Aims tried", "",
+              "Harmonic balance is aimed at the anti-resonance first; when the co-simulated loop misses it by "
+              f"more than {100 * REAIM_TOLERANCE:g} %, the aim is moved (secant) and the loop run again; the "
+              "closest is kept.", "", "| aim (Hz) | achieved (Hz) |", "| --- | --- |"]
+    lines += [f"| {aim:.6g} | {achieved:.6g} |" for aim, achieved in tried]
+    lines += ["", "## Parameters", ""]
     lines += [f"- `{name}` = {getattr(design, name):.6g}: {why}" for name, why in design.explanation.items()]
     if design.other_crossings_hz:
         others = ", ".join(f"{f:.4g}" for f in design.other_crossings_hz)
@@ -100,7 +140,3 @@ def design_report(design: RioDesign, dip: Feature | None, loops: dict[str, LoopR
     verdict = "entrains at" if abs(error) <= 0.05 else "does NOT entrain at"
     lines += ["", f"The designed loop {verdict} the anti-resonance (within 5 %).", ""]
     return "\n".join(lines)
-
-
-def is_finite_positive(value: float) -> bool:
-    return math.isfinite(value) and value > 0

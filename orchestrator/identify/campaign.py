@@ -78,7 +78,8 @@ def _located(campaign: Campaign, name: str, measured: list[float], executor, rto
     f, h = campaign.response(name, settled)
     noise = campaign.experiment.criteria.amplitude_rtol
     located = []
-    for feature in find_features(f, h, noise=noise):
+    # a dip twice as deep as the settle tolerance counts (a long chain's anti-resonance is shallow)
+    for feature in find_features(f, h, min_prominence=2 * noise, noise=noise):
         try:
             located.append(refine(feature, _measure(campaign, name, executor), rtol=rtol, max_passes=passes,
                                   min_passes=min(2, passes)) if passes else feature)

@@ -69,7 +69,7 @@ def test_three_link_design_entrains_at_the_anti_resonance_and_swims_faster(tmp_p
 
 @pytest.mark.parametrize(("block", "band"), [("Swimmer4", "1.4:3.4"), ("Swimmer5", "1.0:2.6")])
 def test_longer_swimmers_entrain_at_their_own_anti_resonance(tmp_path, built_fmus, capsys, block, band):
-    _, report = design(tmp_path, built_fmus[block], band, 6, capsys)
+    _, report = design(tmp_path, built_fmus[block], band, 7, capsys)
     target = table_value(report, "measured first anti-resonance")
     assert abs(target / 3.23 - 1) > 0.2  # not the 3-link chain's
     assert table_value(report, "achieved closed-loop frequency") == pytest.approx(target, rel=0.05)

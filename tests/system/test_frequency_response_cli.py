@@ -98,8 +98,8 @@ def test_wet_swimmer_matches_the_model(tmp_path, built_fmus):
 @pytest.mark.parametrize(("block", "n", "band"), [("Swimmer4", 4, "1.4:3.4"), ("Swimmer5", 5, "1.0:2.6")])
 def test_longer_swimmers_anti_resonance_within_1_percent_of_their_model(tmp_path, built_fmus, block, n, band):
     chain = LinkChain(ChainParameters(masses=(TOTAL_MASS / n,) * n, water=True))  # m split evenly, as the FMU
-    response, features = measure(tmp_path, built_fmus, True, band, 6, 2, "--check-amplitude", "0", block=block)
-    assert_matches_model(response, chain, 6)
+    response, features = measure(tmp_path, built_fmus, True, band, 7, 2, "--check-amplitude", "0", block=block)
+    assert_matches_model(response, chain, 7)
     dips = [float(x["frequency_hz"]) for x in features if x["kind"] == "dip"]
     exact = chain_dips(chain)[0]
     assert abs(exact / 3.23 - 1) > 0.2  # its own, not the 3-link chain's
