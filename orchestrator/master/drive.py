@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 
 from ..errors import UserError
-from ..fmi import RealBuffer, Status
+from ..fmi import Status, TypedBuffer
 from ..model.scenario import Scenario
 from .policies import Failure
 
@@ -45,8 +45,8 @@ class DriveWriters:
             by_instance.setdefault(instance, []).append((variable, fn))
         self.writers = []
         for name, pairs in by_instance.items():
-            values = RealBuffer(len(pairs))
-            write = instances[name].real_writer([v for v, _ in pairs], values.values)
+            values = TypedBuffer("Real", len(pairs))
+            write = instances[name].writer("Real", [v for v, _ in pairs], values.values)
             self.writers.append((instances[name], values.values, [fn for _, fn in pairs], write))
 
     def write(self, t: float, h: float) -> Failure | None:
