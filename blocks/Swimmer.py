@@ -13,3 +13,7 @@ from swimmer_slave import chain_swimmer
 @chain_swimmer(n_links=3, per_link_masses=True)
 class Swimmer(Fmi2Slave):
     direct_feedthrough = {}  # every output is a function of the state (written by orchestrator.build)
+    # FMI min/max, checked before a run: no negative mass, length, stiffness or fluid property
+    bounds = {"m1": (0.0, None), "m2": (0.0, None), "m3": (0.0, None),
+              "k": (0.0, None), "ell": (0.0, None), "d": (0.0, None), "rho": (0.0, None), "mu": (0.0, None),
+              "cT": (0.0, None), "cN": (0.0, None), "vn_bar": (0.0, None)}

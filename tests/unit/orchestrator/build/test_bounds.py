@@ -41,3 +41,18 @@ def test_a_bound_on_a_variable_that_does_not_exist_fails_the_build(tmp_path):
     (blocks / "FirstOrder.py").write_text(source.replace('bounds = {"T": (0.0, None)}', 'bounds = {"TT": (0.0, None)}'))
     with pytest.raises(BuildError, match="bounds: 'TT' is not a Real variable of FirstOrder"):
         FmuLibrary("t", blocks, tmp_path / "fmus").build_all()
+
+
+@pytest.mark.parametrize("block, mass", [("Swimmer", "m1"), ("Swimmer4", "m"), ("Swimmer5", "m")])
+def test_the_swimmers_refuse_negative_masses_and_lengths_before_running(built_fmus, block, mass):
+    variables = {v.name: v for v in read_model_description(str(built_fmus[block])).modelVariables}
+    assert all(variables[name].min == "0.0" for name in (mass, "k", "ell", "d", "rho", "mu", "cT", "cN", "vn_bar"))
+    with pytest.raises(ScenarioError, match=rf"plant\.{mass} \(Real\) = -0\.001 is below its min 0\.0"):
+        _swimmer_scenario(built_fmus[block]).with_overrides({f"plant.{mass}": -1e-3})
+
+
+def _swimmer_scenario(fmu):
+    from orchestrator.loading import parse_scenario
+
+    text = (SCENARIOS / "fig2_sine_2hz.toml").read_text().replace("@antiresonance/Swimmer.fmu", str(fmu))
+    return parse_scenario(text, SCENARIOS / "fig2_sine_2hz.toml")
