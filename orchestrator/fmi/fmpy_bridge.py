@@ -14,7 +14,8 @@ SUPPORTED_FMPY = ">=0.3.20,<0.4"  # as in pyproject.toml
 RAW_FUNCTIONS = ("fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode",
                  "fmi2Terminate", "fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger",
                  "fmi2GetBoolean", "fmi2SetBoolean", "fmi2GetString", "fmi2SetString", "fmi2GetBooleanStatus",
-                 "fmi2GetRealStatus")
+                 "fmi2GetRealStatus", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
+                 "fmi2SetRealInputDerivatives")
 
 
 class FmpyChanged(RuntimeError):

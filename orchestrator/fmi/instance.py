@@ -154,10 +154,30 @@ class FmuInstance:
         """A call `() -> status` that sets the variables `names` of one buffer kind from `buffer`."""
         return partial(self._raw[SETTERS[kind]], self._slave.component, self._references(names), len(names), buffer)
 
-
     def stepper(self) -> partial:
         """A call `(t, h, noSetFMUStatePriorToCurrentPoint) -> status` (fmi2DoStep)."""
         return partial(self._raw["fmi2DoStep"], self._slave.component)
+
+    def derivative_writer(self, names: list[str], order: int, buffer) -> partial:
+        """A call `() -> status` that sets the `order`-th time derivatives of the Real inputs
+        `names` from `buffer` (fmi2SetRealInputDerivatives; for canInterpolateInputs FMUs)."""
+        orders = (ctypes.c_int * len(names))(*([order] * len(names)))
+        return partial(self._raw["fmi2SetRealInputDerivatives"], self._slave.component, self._references(names),
+                       len(names), orders, buffer)
+
+    # ---- FMU state (rollback of a step) -------------------------------------------------------
+    def get_state(self, state: ctypes.c_void_p | None = None) -> ctypes.c_void_p:
+        """The FMU state now; given an earlier state object, the FMU overwrites it (no new allocation)."""
+        state = ctypes.c_void_p() if state is None else state
+        self._check("fmi2GetFMUstate", self._raw["fmi2GetFMUstate"](self._slave.component, ctypes.byref(state)))
+        return state
+
+    def set_state(self, state: ctypes.c_void_p) -> None:
+        self._check("fmi2SetFMUstate", self._raw["fmi2SetFMUstate"](self._slave.component, state))
+
+    def free_state(self, state: ctypes.c_void_p) -> None:
+        if state and self._slave is not None and self._broken < Status.ERROR:
+            self._raw["fmi2FreeFMUstate"](self._slave.component, ctypes.byref(state))
 
     def _references(self, names: list[str]):
         return (ctypes.c_uint * len(names))(*(self.model.variables[n].value_reference for n in names))

@@ -52,7 +52,8 @@ def _read_model_info(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
         feedthrough[unknown.variable.name] = inputs if deps is None else frozenset(d.name for d in deps) & inputs
     cs = md.coSimulation
     return ModelInfo(path, md.guid, cs.modelIdentifier if cs else "", cs is not None, variables, feedthrough,
-                     _default_experiment(md.defaultExperiment), md.generationTool or "")
+                     _default_experiment(md.defaultExperiment), md.generationTool or "",
+                     bool(cs and cs.canGetAndSetFMUstate), bool(cs and cs.canInterpolateInputs))
 
 
 def _variable(v) -> Variable:

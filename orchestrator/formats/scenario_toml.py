@@ -110,6 +110,9 @@ class _Reader:
         for key in ("start", "stop", "step"):
             if key in table:
                 values[key] = self.seconds(("experiment", key), table[key])
+        for key in ("loop_tolerance", "max_iterations", "extrapolation"):
+            if key in table:  # checked with the rest of the experiment by the validator
+                values[key] = table[key]
         algorithm = table.get("algorithm")
         if algorithm is not None and not isinstance(algorithm, str):
             self.problem(("experiment", "algorithm"), f"must be a string, got {algorithm!r}")

@@ -6,10 +6,12 @@ from contextlib import ExitStack
 
 from ..errors import Interrupted
 from ..fmi import FmuInstance, Status
-from ..model.graph import stepping_order
+from ..model.graph import algebraic_loops, stepping_order
 from ..model.scenario import Scenario
 from ..results import EndedBy, Result
 from ..signals import stop_signals_as_flag
+from . import stops
+from .algebraic_loops import LoopCallFailed, LoopNotConverged, loop_solvers, with_loops
 from .exchange import Exchange
 from .loop import time_loop
 from .policies import POLICIES
@@ -40,13 +42,20 @@ def run(scenario: Scenario, progress=None) -> Result:
         exchange = Exchange(instances, scenario.connections, recorded)
         stages = [(inst, exchange.feeds[name], inst.stepper(), exchange.readers.get(name))
                   for name, inst in instances.items()]
-        _initialize(stages, exp.start)
+        solvers = loop_solvers(algebraic_loops(scenario.components, scenario.connections), stages, exchange, exp)
+        cleanup.callback(lambda: [solver.free_states() for solver in solvers])
+        _initialize(stages, solvers, exp.start)
         _stop_if(interrupted, "during initialization")
         recorder = Recorder(exchange, exp.n_steps, every)
         if progress is not None:
             progress.start(exp.n_steps)
-        stopped = time_loop(POLICIES[exp.algorithm](stages), exchange, recorder, exp.start, exp.step, exp.n_steps,
-                            interrupted, progress)
+        policy = POLICIES[exp.algorithm](with_loops(stages, solvers))
+        try:
+            stopped = time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress)
+        except LoopNotConverged as stop:
+            stopped = stops.loop_not_converged(stop)
+        except LoopCallFailed as failed:
+            stopped = stops.failed(failed.failure, *_step_of(solvers))
         ended_by = stopped if isinstance(stopped, EndedBy) else None
         result = recorder.result(exchange, recorded, exp.start, exp.step, None if ended_by else stopped)
         result.ended_by = ended_by
@@ -58,9 +67,14 @@ def _stop_if(interrupted: list, when: str) -> None:
         raise Interrupted(f"run interrupted {when}; nothing was computed")
 
 
-def _initialize(stages, start: float) -> None:
-    """Initialization mode: propagate values through feedthrough chains (loops were refused, so
-    one pass per instance suffices), then leave it."""
+def _step_of(solvers) -> tuple[float, float]:
+    """(t, h) of the step a loop was iterating when one of its calls failed."""
+    return next(solver.stepping for solver in solvers if solver.stepping is not None)
+
+
+def _initialize(stages, solvers, start: float) -> None:
+    """Initialization mode: propagate values through feedthrough chains (one pass per instance
+    suffices; each pass solves the algebraic loops afresh), then leave it."""
     for instance, *_ in stages:
         instance.enter_initialization_mode()
     for _ in stages:
@@ -68,6 +82,11 @@ def _initialize(stages, start: float) -> None:
             for function, call in (("fmi2SetReal", feed), ("fmi2GetReal", read)):
                 if call is not None and (status := call()) > Status.WARNING:
                     raise instance.failure(getattr(call, "function", function), status, start)
+        for solver in solvers:
+            try:
+                solver.initialize(start)
+            except LoopCallFailed as failed:
+                raise failed.failure.instance.failure(failed.failure.function, failed.failure.status, start) from None
     for instance, *_ in stages:
         instance.exit_initialization_mode()
     for instance, _, _, read in stages:

@@ -20,6 +20,11 @@ def interrupted(t: float) -> SimulationStopped:
     return _stop(f"run interrupted at t = {t:g} s", None, None, t, "interrupted")
 
 
+def loop_not_converged(stop) -> SimulationStopped:
+    """An algebraic loop (LoopNotConverged, which knows the step's start) that did not converge."""
+    return _stop(f"run stopped at t = {stop.time:g} s: {stop}", None, None, stop.time, "not-converged")
+
+
 def non_finite(exchange: Exchange, bad: str, t: float) -> SimulationStopped:
     instance, _, variable = bad.partition(".")
     return _stop(f"run stopped at t = {t:g} s: {bad} = {exchange.array[exchange.index[bad]]} (non-finite output)",

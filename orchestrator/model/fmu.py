@@ -35,6 +35,8 @@ class ModelInfo:
     feedthrough: dict[str, frozenset[str]]  # output -> inputs it depends on directly
     default_experiment: dict[str, float] = field(default_factory=dict)  # start/stop/step the FMU gives
     generation_tool: str = ""
+    can_get_set_state: bool = False  # canGetAndSetFMUstate: a step can be rolled back
+    can_interpolate_inputs: bool = False  # takes input derivatives (fmi2SetRealInputDerivatives)
 
     def with_causality(self, *causalities: str) -> list[str]:
         return [v.name for v in self.variables.values() if v.causality in causalities]

@@ -2,7 +2,7 @@
 
 SCENARIO_KEYS = ("description", "connections", "components", "experiment", "record")
 COMPONENT_KEYS = ("fmu", "parameters")
-EXPERIMENT_KEYS = ("start", "stop", "step", "algorithm")
+EXPERIMENT_KEYS = ("start", "stop", "step", "algorithm", "loop_tolerance", "max_iterations", "extrapolation")
 RECORD_KEYS = ("variables", "interval")
 SWEEP_KEYS = ("description", "scenario", "vary", "derive", "constants", "metrics", "experiment")
 ALGORITHMS = ("gauss-seidel", "jacobi")

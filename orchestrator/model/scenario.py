@@ -51,6 +51,9 @@ class Experiment:
     stop: float
     step: float
     algorithm: str = "gauss-seidel"
+    loop_tolerance: float = 1e-10  # an algebraic loop is solved when max|residual| <= this * max(1, max|x|)
+    max_iterations: int = 50  # per algebraic loop and solve, fixed-point and Newton iterations together
+    extrapolation: int = 0  # order of the input polynomial over a step: 0 hold, 1 linear, 2 quadratic
 
     @property
     def n_steps(self) -> int:
@@ -125,6 +128,7 @@ def experiment_problems(values: Mapping[str, Any], record_interval: float | None
     if algorithm not in ALGORITHMS:
         found.append(("algorithm", f"{algorithm!r} is not one of {', '.join(ALGORITHMS)}"
                                    f"{suggestion(str(algorithm), ALGORITHMS)}"))
+    found += numerics_problems(values)
     if stop <= start:
         return found + [("stop", f"stop = {stop:g} s must be after start = {start:g} s")]
     if step <= 0:
@@ -144,6 +148,21 @@ def experiment_problems(values: Mapping[str, Any], record_interval: float | None
                                  f"(did you mean step = {nearest:.6g}?)")]
     if record_interval is not None and (problem := record_interval_problem(record_interval, step)):
         found.append(("step", f"the [record] interval {problem}"))
+    return found
+
+
+def numerics_problems(values: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """The loop and extrapolation settings' own rules (absent ones take the defaults)."""
+    found = []
+    tolerance = values.get("loop_tolerance", Experiment.loop_tolerance)
+    if not (isinstance(tolerance, (int, float)) and not isinstance(tolerance, bool) and 0 < tolerance < 1):
+        found.append(("loop_tolerance", f"must be a number in (0, 1), got {tolerance!r}"))
+    iterations = values.get("max_iterations", Experiment.max_iterations)
+    if not (isinstance(iterations, int) and not isinstance(iterations, bool) and 1 <= iterations <= 10_000):
+        found.append(("max_iterations", f"must be a whole number from 1 to 10000, got {iterations!r}"))
+    order = values.get("extrapolation", Experiment.extrapolation)
+    if isinstance(order, bool) or order not in (0, 1, 2):
+        found.append(("extrapolation", f"must be 0 (hold), 1 (linear) or 2 (quadratic), got {order!r}"))
     return found
 
 

@@ -53,6 +53,9 @@ class ExperimentSpec:
     stop: float | None = None
     step: float | None = None
     algorithm: str | None = None
+    loop_tolerance: float | None = None
+    max_iterations: int | None = None
+    extrapolation: int | None = None
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from typing import Any
 from ..build.library import FmuReferenceError, resolve_fmu_reference
 from ..fmi.model_description import ModelFileError, read_model_info
 from ..model.frozen import FrozenMap
-from ..model.graph import feedthrough_cycle
+from ..model.graph import algebraic_loops, feedthrough_cycle
 from ..model.keys import ALGORITHMS
 from ..model.problems import ProblemList
 from ..model.scenario import (
@@ -115,17 +115,19 @@ class _Validator:
         spec = self.spec.experiment or ExperimentSpec()
         values = {"start": spec.start, "stop": spec.stop, "step": spec.step,
                   "algorithm": spec.algorithm or ALGORITHMS[0]}
+        numerics = {key: getattr(spec, key) for key in ("loop_tolerance", "max_iterations", "extrapolation")
+                    if getattr(spec, key) is not None}
         for key in ("start", "stop", "step"):
             if values[key] is None and not self._reported("experiment", key):
                 values[key] = self.default_experiment(key, components)
         values["start"] = 0.0 if values["start"] is None else values["start"]
         if any(v is None for v in values.values()):
             return fallback
-        found = experiment_problems(values, None)
+        found = experiment_problems({**values, **numerics}, None)
         for key, message in found:
             self.problem(f"experiment.{key}" if key else "experiment", message, "experiment", key)
         self.experiment_valid = not found
-        return fallback if found else Experiment(**values)
+        return fallback if found else Experiment(**values, **numerics)
 
     def default_experiment(self, key: str, components: dict[str, Component]) -> float | None:
         """`key` of the FMUs' DefaultExperiments if they agree; else None and, unless the start
@@ -212,14 +214,20 @@ class _Validator:
                                          f"its start value {start} is used (give it a value to say so)")
 
     def feedthrough_loops(self, components: dict[str, Component], connections: list[Connection]) -> None:
+        """A direct-feedthrough loop is solved at every step by iterating the step from its start
+        again: refused only when an FMU in it cannot get and set its FMU state."""
         cycle = feedthrough_cycle(components, connections)
-        if cycle:
+        stateless = [name for loop in algebraic_loops(components, connections) for name in loop.members
+                     if not components[name].model.can_get_set_state]
+        if cycle and stateless:
             outputs = {f"{c.source}.{c.output}" for c in connections}
             start = next(i for i, node in enumerate(cycle) if node in outputs)
             cycle = cycle[start:] + cycle[:start]
             first = next(s for s in self.spec.connections if f"{s.connection.source}.{s.connection.output}" in cycle)
             self.problem("connections", "direct-feedthrough loop " + " -> ".join(cycle + cycle[:1])
-                         + " (every output in it depends directly on an input in it)", "connections", first.index)
+                         + " cannot be solved: iterating a step needs the FMU state, and "
+                         + f"{', '.join(stateless)} cannot get and set it (canGetAndSetFMUstate)",
+                         "connections", first.index)
 
     # ---- recording -------------------------------------------------------------------------------
     def record(self, components: dict[str, Component], experiment: Experiment):

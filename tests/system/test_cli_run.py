@@ -89,7 +89,8 @@ def test_feedthrough_loop_and_model_exchange_fmu_are_refused(test_fmus, capsys, 
     probe = test_fmus["OrchTestProbe"]
     path = generated_scenario(tmp_path, probe, probe, '"a.y -> b.u", "b.y -> a.u"')
     code, _, err = orchestrator(capsys, "validate", path)
-    assert_refused(code, err, path, 1, r"direct-feedthrough loop a\.y -> b\.u -> b\.y -> a\.u -> a\.y")
+    assert_refused(code, err, path, 1, r"direct-feedthrough loop a\.y -> b\.u -> b\.y -> a\.u -> a\.y "
+                   r"cannot be solved: iterating a step needs the FMU state, and a, b cannot")
     path = generated_scenario(tmp_path, test_fmus["ModelExchangeOnly"], probe, "")
     code, _, err = orchestrator(capsys, "validate", path)
     assert_refused(code, err, path, 3, r"components\.a\.fmu: .*ModelExchangeOnly\.fmu: not a Co-Simulation FMU")

@@ -75,12 +75,13 @@ step = 0.5
     ]
 
 
-def test_direct_feedthrough_loop_is_refused_with_the_cycle_named(test_fmus, tmp_path):
-    probe = test_fmus["OrchTestProbe"]  # y depends directly on u
+def test_direct_feedthrough_loop_without_fmu_state_is_refused_with_the_cycle_named(test_fmus, tmp_path):
+    probe = test_fmus["OrchTestProbe"]  # y depends directly on u; no canGetAndSetFMUstate
     text = two_blocks(probe, probe, '"a.y -> b.u", "b.y -> a.u"')
     assert problems_of(text, tmp_path / "loop.toml") == [
         f"{tmp_path / 'loop.toml'}:1: connections: direct-feedthrough loop a.y -> b.u -> b.y -> a.u -> a.y "
-        "(every output in it depends directly on an input in it)"]
+        "cannot be solved: iterating a step needs the FMU state, and a, b cannot get and set it "
+        "(canGetAndSetFMUstate)"]
     # an integrator (output from its state) anywhere in the loop breaks it
     mixed = two_blocks(probe, test_fmus["OrchTestIntegrator"], '"a.y -> b.u", "b.y -> a.u"')
     assert parse_scenario(mixed, tmp_path / "ok.toml").connections
