@@ -217,8 +217,12 @@ class _Validator:
         """A direct-feedthrough loop is solved at every step by iterating the step from its start
         again: refused only when an FMU in it cannot get and set its FMU state."""
         cycle = feedthrough_cycle(components, connections)
-        stateless = [name for loop in algebraic_loops(components, connections) for name in loop.members
-                     if not components[name].model.can_get_set_state]
+        loops = algebraic_loops(components, connections)
+        stateless = [name for loop in loops for name in loop.members if not components[name].model.can_get_set_state]
+        for c in (c for loop in loops for c in loop.connections):
+            if (kind := components[c.source].model.variables[c.output].type) != "Real":
+                self.problem("connections", f"{c} closes a direct-feedthrough loop with {with_article(kind.lower())} "
+                             "value: only Real loops can be iterated", "connections")
         if cycle and stateless:
             outputs = {f"{c.source}.{c.output}" for c in connections}
             start = next(i for i, node in enumerate(cycle) if node in outputs)

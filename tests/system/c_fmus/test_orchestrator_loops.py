@@ -58,3 +58,14 @@ def test_loop_settings_are_checked(c_fmus, tmp_path):
         "experiment.loop_tolerance: must be a number in (0, 1), got 0.0",
         "experiment.max_iterations: must be a whole number from 1 to 10000, got 2.5",
         "experiment.extrapolation: must be 0 (hold), 1 (linear) or 2 (quadratic), got 3"]
+
+
+def test_a_loop_of_integers_is_refused(c_fmus, tmp_path):
+    tp = {"a": (c_fmus["TypesPassThrough"], {}), "b": (c_fmus["TypesPassThrough"], {})}
+    with pytest.raises(ScenarioError) as caught:
+        scenario(tmp_path, tp, ("a.int_out -> b.int_in", "b.int_out -> a.int_in"))
+    assert [p.split(": ", 1)[1] for p in caught.value.problems] == [
+        "connections: a.int_out -> b.int_in closes a direct-feedthrough loop with an integer value: only Real "
+        "loops can be iterated",
+        "connections: b.int_out -> a.int_in closes a direct-feedthrough loop with an integer value: only Real "
+        "loops can be iterated"]
