@@ -13,6 +13,7 @@ from ..signals import stop_signals_as_flag
 from . import stops
 from .algebraic_loops import LoopCallFailed, LoopNotConverged, loop_solvers, with_loops
 from .exchange import Exchange
+from .extrapolation import Extrapolating, extrapolated
 from .loop import time_loop
 from .policies import POLICIES
 from .recorder import Recorder
@@ -49,7 +50,7 @@ def run(scenario: Scenario, progress=None) -> Result:
         recorder = Recorder(exchange, exp.n_steps, every)
         if progress is not None:
             progress.start(exp.n_steps)
-        policy = POLICIES[exp.algorithm](with_loops(stages, solvers))
+        policy = _policy(exp, with_loops(stages, solvers), stages, solvers, exchange, scenario.connections)
         try:
             stopped = time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress)
         except LoopNotConverged as stop:
@@ -65,6 +66,22 @@ def run(scenario: Scenario, progress=None) -> Result:
 def _stop_if(interrupted: list, when: str) -> None:
     if interrupted:
         raise Interrupted(f"run interrupted {when}; nothing was computed")
+
+
+def _policy(exp, stepped: list, stages: list, solvers: list, exchange: Exchange, connections):
+    """The stepping policy over `stepped` (loops as one stage each); with extrapolation, its feeds
+    extrapolated and a policy that keeps the history (order 0 is the plain, fastest path)."""
+    if not exp.extrapolation:
+        return POLICIES[exp.algorithm](stepped)
+    position = {stage[0].name: k for k, stage in enumerate(stages)}
+    for solver in solvers:  # members are stepped together, where the first one stands
+        position.update(dict.fromkeys((stage[0].name for stage in solver.stages), position[solver.stages[0][0].name]))
+    order = int(exp.extrapolation)
+    stepped, history = extrapolated(stepped, exchange, connections, order, exp.step,
+                                    position if exp.algorithm == "gauss-seidel" else None)
+    instances = [stage[0] for stage in stages]
+    corrected = instances if order == 2 and all(i.model.can_get_set_state for i in instances) else None
+    return Extrapolating(POLICIES[exp.algorithm](stepped), history, corrected)
 
 
 def _step_of(solvers) -> tuple[float, float]:

@@ -1,0 +1,163 @@
+"""Input extrapolation over a step (experiment key `extrapolation`: 0 hold, 1 linear, 2 quadratic).
+
+Over the step [t, t+h] an input is the polynomial through the last samples of its source output
+at the communication points t, t-h, ... (Jacobi), and through its new value at t+h as well where
+the source was stepped first (Gauss-Seidel): order 0 is what the plain master does. The samples
+are the exchanged values themselves, pushed at the start of every step.
+
+An FMU that declares canInterpolateInputs gets the polynomial: u = P(t) and its derivatives
+(fmi2SetRealInputDerivatives, orders 1 and 2). Any other FMU holds its input constant over the
+step, so it gets the constant with the same integral, the mean of P over the step (exact for an
+integrator; an FMU with dynamics of its own weighs the input over the step: second order at most).
+Only instances whose inputs are all Real from Real outputs, and that are not in an algebraic loop,
+are extrapolated; the others are fed as before.
+
+With order 2 the first step (one sample only, a hold) would cost the order: it is redone once
+from the saved FMU states with every input interpolated through the outputs it gave.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from ..fmi import FmuInstance, Status
+from ..fmi.buffers import TypedBuffer
+from .exchange import Exchange
+from .policies import Failure
+
+_LAST_GOOD = Status.WARNING
+
+
+def taylor_coefficients(times: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Taylor coefficients at local time 0, shape (m, n), of the polynomial of degree m-1 through
+    the m samples (times (m,) distinct, values (m, n)); by divided differences."""
+    table = np.array(values, dtype=float)
+    m = len(times)
+    coefficients = np.zeros_like(table)
+    basis = np.array([1.0])  # Newton basis prod_{j<k} (tau - times_j), ascending powers
+    for k in range(m):
+        coefficients[: k + 1] += basis[:, None] * table[0][None, :]
+        if k + 1 < m:
+            table = (table[1:] - table[:-1]) / (times[k + 1:] - times[: m - k - 1])[:, None]
+            basis = np.append(0.0, basis) - times[k] * np.append(basis, 0.0)
+    return coefficients
+
+
+class History:
+    """The exchanged Real values at the last communication points (newest last)."""
+
+    def __init__(self, array: np.ndarray, order: int):
+        self.array = array
+        self.samples: deque[np.ndarray] = deque(maxlen=order + 1)
+        self.all_fresh = False  # the first step's corrector: every source's new value is known
+
+    def push(self) -> None:
+        self.samples.append(self.array.copy())
+
+
+class ExtrapolatedFeed:
+    """The feed of one instance's Real inputs from extrapolated source outputs."""
+
+    def __init__(self, instance: FmuInstance, names: list[str], sources: list[int], fresh: list[bool],
+                 history: History, order: int, h: float):
+        self.sources, self.fresh = np.array(sources), np.array(fresh)
+        self.history, self.order, self.h = history, order, h
+        self.inputs = TypedBuffer("Real", len(names))
+        self.write = instance.writer("Real", names, self.inputs.values)
+        self.interpolates = instance.model.can_interpolate_inputs
+        self.derivatives = []
+        if self.interpolates:
+            for k in range(1, order + 1):
+                buffer = TypedBuffer("Real", len(names))
+                self.derivatives.append((buffer.array, instance.derivative_writer(names, k, buffer.values)))
+        self.function = "fmi2SetReal"
+
+    def coefficients(self, fresh: np.ndarray) -> np.ndarray:
+        """(order+1, n) Taylor coefficients at t of the inputs (zero rows beyond the samples' degree)."""
+        samples, h, order = self.history.samples, self.h, self.order
+        result = np.zeros((order + 1, len(self.sources)))
+        for is_fresh in (False, True):
+            chosen = np.flatnonzero(fresh == is_fresh)
+            if not len(chosen):
+                continue
+            sources = self.sources[chosen]
+            count = min(order + 1 - is_fresh, len(samples))
+            values = [sample[sources] for sample in list(samples)[len(samples) - count:]]
+            times = h * np.arange(1 - count, 1, dtype=float)
+            if is_fresh:
+                values.append(self.history.array[sources])
+                times = np.append(times, h)
+            result[: len(times), chosen] = taylor_coefficients(times, np.array(values))
+        return result
+
+    def __call__(self) -> int:
+        fresh = self.fresh | self.history.all_fresh
+        c = self.coefficients(fresh)
+        if self.interpolates:
+            self.inputs.array[:] = c[0]
+            self.function = "fmi2SetReal"
+            if (status := self.write()) > _LAST_GOOD:
+                return status
+            self.function = "fmi2SetRealInputDerivatives"
+            factorial = 1.0
+            for k, (array, write) in enumerate(self.derivatives, start=1):
+                factorial *= k
+                array[:] = factorial * c[k]
+                if (status := write()) > _LAST_GOOD:
+                    return status
+            return Status.OK
+        powers = self.h ** np.arange(len(c)) / np.arange(1, len(c) + 1)  # mean of tau**k over [0, h]
+        self.inputs.array[:] = powers @ c
+        self.function = "fmi2SetReal"
+        return self.write()
+
+
+class Extrapolating:
+    """A policy whose step first takes the exchanged values at t into the history (and, with a
+    corrector, redoes the first step with its own outputs as the inputs' end values)."""
+
+    def __init__(self, policy, history: History, instances: list[FmuInstance] | None):
+        self.policy, self.history, self.corrected = policy, history, instances
+        self.first = True
+
+    def step(self, t: float, h: float) -> Failure | None:
+        self.history.push()
+        if not self.first or self.corrected is None:
+            return self.policy.step(t, h)
+        self.first = False
+        states = [instance.get_state() for instance in self.corrected]
+        try:
+            failure = self.policy.step(t, h)
+            if failure is not None:
+                return failure
+            for instance, state in zip(self.corrected, states):
+                instance.set_state(state)
+            self.history.all_fresh = True
+            return self.policy.step(t, h)
+        finally:
+            self.history.all_fresh = False
+            for instance, state in zip(self.corrected, states):
+                instance.free_state(state)
+
+
+def extrapolated(stages: list, exchange: Exchange, connections, order: int, h: float,
+                 position: dict[str, int] | None) -> tuple[list, History]:
+    """The stages with extrapolated feeds where they apply, and the history they share.
+    `position`: when each instance is stepped in Gauss-Seidel (loop members share their loop's),
+    None for Jacobi; a stage that is a loop (no feed of its own) is left as it is."""
+    history = History(exchange.array, order)
+    result = []
+    for instance, feed, do_step, read in stages:
+        fed = [c for c in connections if c.target == instance.name]
+        real = all(instance.model.variables[c.input].type == "Real" and exchange.types[f"{c.source}.{c.output}"]
+                   == "Real" for c in fed)
+        if feed is None or not real:
+            result.append((instance, feed, do_step, read))
+            continue
+        fresh = [position is not None and position[c.source] < position[instance.name] for c in fed]
+        sources = [exchange.index[f"{c.source}.{c.output}"] for c in fed]
+        feed = ExtrapolatedFeed(instance, [c.input for c in fed], sources, fresh, history, order, h)
+        result.append((instance, feed, do_step, read))
+    return result, history
