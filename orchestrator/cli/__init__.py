@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 # The commands, in the order `--help` lists them: each is the module of this package of that name
 # (hyphens become underscores), holding its `COMMAND`. Imported inside main(), so that Ctrl-C while
 # they load is handled like any other.
-COMMANDS = ("build", "validate", "run", "sweep", "export", "reproduce")
+COMMANDS = ("build", "validate", "run", "sweep", "convergence", "export", "reproduce")
 
 
 def commands() -> list[Command]:

@@ -30,3 +30,25 @@ def plot_result(result: Result, path: str | Path, title: str = "") -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=100)
     return path
+
+
+def plot_loglog(series: dict[str, tuple[list[float], list[float]]], path: str | Path, xlabel: str, ylabel: str,
+                title: str = "") -> Path:
+    """One log-log line per named series (x, y), points marked; non-positive values are left out."""
+    figure = Figure(figsize=(6, 4.5), layout="constrained")
+    FigureCanvasAgg(figure)
+    ax = figure.subplots()
+    for name, (x, y) in list(series.items())[:MAX_PANELS]:
+        kept = [(a, b) for a, b in zip(x, y, strict=True) if a > 0 and b > 0]
+        if kept:
+            ax.loglog(*zip(*kept, strict=True), marker="o", linewidth=1, label=name)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, which="both", alpha=0.3)
+    if ax.lines:
+        ax.legend(fontsize=8)
+    figure.suptitle(title, fontsize=9)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    return path

@@ -23,6 +23,7 @@ def not_a_folder(tmp_path):
     ["build"],
     ["sweep", str(ROOT / "scenarios" / "fig5_frequency_sweep.toml")],
     ["reproduce", "--quick"],
+    ["convergence", str(FIG2)],
 ])
 def test_an_output_folder_that_cannot_be_made_is_refused_before_any_work(built_fmus, not_a_folder, command,
                                                                            capsys):
