@@ -53,7 +53,9 @@ def _read_model_info(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
     cs = md.coSimulation
     return ModelInfo(path, md.guid, cs.modelIdentifier if cs else "", cs is not None, variables, feedthrough,
                      _default_experiment(md.defaultExperiment), md.generationTool or "",
-                     bool(cs and cs.canGetAndSetFMUstate), bool(cs and cs.canInterpolateInputs))
+                     can_get_set_state=bool(cs and cs.canGetAndSetFMUstate),
+                     can_interpolate_inputs=bool(cs and cs.canInterpolateInputs),
+                     can_vary_step=bool(cs and cs.canHandleVariableCommunicationStepSize))
 
 
 def _variable(v) -> Variable:

@@ -8,7 +8,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from ..model.keys import COMPONENT_KEYS, EXPERIMENT_KEYS, RECORD_KEYS, SCENARIO_KEYS
+from ..model.keys import COMPONENT_KEYS, EXPERIMENT_KEYS, NUMERICS_KEYS, RECORD_KEYS, SCENARIO_KEYS
 from ..model.problems import ProblemList
 from ..model.scenario import Connection
 from ..model.spec import ComponentSpec, ConnectionSpec, ExperimentSpec, LineMap, RecordSpec, ScenarioSpec
@@ -110,7 +110,7 @@ class _Reader:
         for key in ("start", "stop", "step"):
             if key in table:
                 values[key] = self.seconds(("experiment", key), table[key])
-        for key in ("loop_tolerance", "max_iterations", "extrapolation"):
+        for key in NUMERICS_KEYS:
             if key in table:  # checked with the rest of the experiment by the validator
                 values[key] = table[key]
         algorithm = table.get("algorithm")

@@ -46,24 +46,37 @@ def taylor_coefficients(times: np.ndarray, values: np.ndarray) -> np.ndarray:
 
 
 class History:
-    """The exchanged Real values at the last communication points (newest last)."""
+    """The exchanged Real values at the last communication points (newest last), and the length
+    of the step being taken from the newest one."""
 
     def __init__(self, array: np.ndarray, order: int):
         self.array = array
-        self.samples: deque[np.ndarray] = deque(maxlen=order + 1)
+        self.times: deque[float] = deque(maxlen=order + 2)
+        self.samples: deque[np.ndarray] = deque(maxlen=order + 2)
+        self.h = 0.0
         self.all_fresh = False  # the first step's corrector: every source's new value is known
 
-    def push(self) -> None:
-        self.samples.append(self.array.copy())
+    def push(self, t: float, h: float) -> None:
+        """The values at t, where a step of length h starts; a step retried from t (after a
+        rollback, the values restored) keeps its sample."""
+        self.h = h
+        if not self.times or self.times[-1] != t:
+            self.times.append(t)
+            self.samples.append(self.array.copy())
+
+    def local_times(self, count: int) -> np.ndarray:
+        """The newest `count` sample times relative to the newest."""
+        times = list(self.times)[len(self.times) - count:]
+        return np.array(times) - self.times[-1]
 
 
 class ExtrapolatedFeed:
     """The feed of one instance's Real inputs from extrapolated source outputs."""
 
     def __init__(self, instance: FmuInstance, names: list[str], sources: list[int], fresh: list[bool],
-                 history: History, order: int, h: float):
+                 history: History, order: int):
         self.sources, self.fresh = np.array(sources), np.array(fresh)
-        self.history, self.order, self.h = history, order, h
+        self.history, self.order = history, order
         self.inputs = TypedBuffer("Real", len(names))
         self.write = instance.writer("Real", names, self.inputs.values)
         self.interpolates = instance.model.can_interpolate_inputs
@@ -76,7 +89,7 @@ class ExtrapolatedFeed:
 
     def coefficients(self, fresh: np.ndarray) -> np.ndarray:
         """(order+1, n) Taylor coefficients at t of the inputs (zero rows beyond the samples' degree)."""
-        samples, h, order = self.history.samples, self.h, self.order
+        samples, h, order = self.history.samples, self.history.h, self.order
         result = np.zeros((order + 1, len(self.sources)))
         for is_fresh in (False, True):
             chosen = np.flatnonzero(fresh == is_fresh)
@@ -85,7 +98,7 @@ class ExtrapolatedFeed:
             sources = self.sources[chosen]
             count = min(order + 1 - is_fresh, len(samples))
             values = [sample[sources] for sample in list(samples)[len(samples) - count:]]
-            times = h * np.arange(1 - count, 1, dtype=float)
+            times = self.history.local_times(count)
             if is_fresh:
                 values.append(self.history.array[sources])
                 times = np.append(times, h)
@@ -108,7 +121,7 @@ class ExtrapolatedFeed:
                 if (status := write()) > _LAST_GOOD:
                     return status
             return Status.OK
-        powers = self.h ** np.arange(len(c)) / np.arange(1, len(c) + 1)  # mean of tau**k over [0, h]
+        powers = self.history.h ** np.arange(len(c)) / np.arange(1, len(c) + 1)  # mean of tau**k over [0, h]
         self.inputs.array[:] = powers @ c
         self.function = "fmi2SetReal"
         return self.write()
@@ -123,7 +136,7 @@ class Extrapolating:
         self.first = True
 
     def step(self, t: float, h: float) -> Failure | None:
-        self.history.push()
+        self.history.push(t, h)
         if not self.first or self.corrected is None:
             return self.policy.step(t, h)
         self.first = False
@@ -142,12 +155,12 @@ class Extrapolating:
                 instance.free_state(state)
 
 
-def extrapolated(stages: list, exchange: Exchange, connections, order: int, h: float,
-                 position: dict[str, int] | None) -> tuple[list, History]:
-    """The stages with extrapolated feeds where they apply, and the history they share.
+def extrapolated(stages: list, exchange: Exchange, connections, history: History,
+                 position: dict[str, int] | None) -> list:
+    """The stages with extrapolated feeds (of the history's order) where they apply.
     `position`: when each instance is stepped in Gauss-Seidel (loop members share their loop's),
     None for Jacobi; a stage that is a loop (no feed of its own) is left as it is."""
-    history = History(exchange.array, order)
+    order = history.times.maxlen - 2
     result = []
     for instance, feed, do_step, read in stages:
         fed = [c for c in connections if c.target == instance.name]
@@ -158,6 +171,6 @@ def extrapolated(stages: list, exchange: Exchange, connections, order: int, h: f
             continue
         fresh = [position is not None and position[c.source] < position[instance.name] for c in fed]
         sources = [exchange.index[f"{c.source}.{c.output}"] for c in fed]
-        feed = ExtrapolatedFeed(instance, [c.input for c in fed], sources, fresh, history, order, h)
+        feed = ExtrapolatedFeed(instance, [c.input for c in fed], sources, fresh, history, order)
         result.append((instance, feed, do_step, read))
-    return result, history
+    return result

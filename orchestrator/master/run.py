@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from contextlib import ExitStack
 
+import numpy as np
+
 from ..errors import Interrupted
 from ..fmi import FmuInstance, Status
 from ..model.graph import algebraic_loops, stepping_order
@@ -12,11 +14,13 @@ from ..results import EndedBy, Result
 from ..signals import stop_signals_as_flag
 from . import stops
 from .algebraic_loops import LoopCallFailed, LoopNotConverged, loop_solvers, with_loops
+from .controlled import Steps, controlled_loop
 from .exchange import Exchange
-from .extrapolation import Extrapolating, extrapolated
+from .extrapolation import Extrapolating, History, extrapolated
 from .loop import time_loop
 from .policies import POLICIES
 from .recorder import Recorder
+from .step_control import RecordGrid
 
 
 def run(scenario: Scenario, progress=None) -> Result:
@@ -27,7 +31,6 @@ def run(scenario: Scenario, progress=None) -> Result:
     and is called with the number of steps done every so often."""
     exp = scenario.experiment
     recorded = scenario.recorded_variables()
-    every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
     names = list(scenario.components)
     order = stepping_order(names, scenario.connections) if exp.algorithm == "gauss-seidel" else names
     with stop_signals_as_flag() as interrupted, ExitStack() as cleanup:
@@ -47,19 +50,13 @@ def run(scenario: Scenario, progress=None) -> Result:
         cleanup.callback(lambda: [solver.free_states() for solver in solvers])
         _initialize(stages, solvers, exp.start)
         _stop_if(interrupted, "during initialization")
-        recorder = Recorder(exchange, exp.n_steps, every)
-        if progress is not None:
-            progress.start(exp.n_steps)
-        policy = _policy(exp, with_loops(stages, solvers), stages, solvers, exchange, scenario.connections)
-        try:
-            stopped = time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress)
-        except LoopNotConverged as stop:
-            stopped = stops.loop_not_converged(stop)
-        except LoopCallFailed as failed:
-            stopped = stops.failed(failed.failure, *_step_of(solvers))
+        policy, history = _policy(exp, with_loops(stages, solvers), stages, solvers, exchange, scenario.connections)
+        recorder, row_step, stopped, steps = _march(scenario, policy, history, exchange, instances, solvers,
+                                                    interrupted, progress)
         ended_by = stopped if isinstance(stopped, EndedBy) else None
-        result = recorder.result(exchange, recorded, exp.start, exp.step, None if ended_by else stopped)
+        result = recorder.result(exchange, recorded, exp.start, row_step, None if ended_by else stopped)
         result.ended_by = ended_by
+        result.steps = steps.as_dict() if steps is not None else None
         return result
 
 
@@ -68,20 +65,54 @@ def _stop_if(interrupted: list, when: str) -> None:
         raise Interrupted(f"run interrupted {when}; nothing was computed")
 
 
+def _march(scenario: Scenario, policy, history, exchange: Exchange, instances: dict, solvers: list, interrupted,
+           progress):
+    """The time loop, fixed or controlled: (recorder, time between rows (of `every` steps when
+    fixed), the stop or None, the controller's Steps or None)."""
+    exp = scenario.experiment
+    if exp.tolerance is None:
+        every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
+        recorder, row_step, steps = Recorder(exchange, exp.n_steps, every), exp.step, None
+        if progress is not None:
+            progress.start(exp.n_steps)
+
+        def march():
+            return time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress)
+    else:
+        row_step = scenario.record_interval or exp.step
+        recorder, steps = Recorder(exchange, RecordGrid(exp.start, exp.stop, row_step).count, 1), Steps()
+        slots = np.array(sorted({exchange.index[f"{c.source}.{c.output}"] for c in scenario.connections
+                                 if f"{c.source}.{c.output}" in exchange.index}), dtype=int)
+
+        def march():
+            return controlled_loop(policy, exchange, recorder, exp, row_step, list(instances.values()), history,
+                                   slots, interrupted, steps)
+    try:
+        stopped = march()
+    except LoopNotConverged as stop:
+        stopped = stops.loop_not_converged(stop)
+    except LoopCallFailed as failed:
+        stopped = stops.failed(failed.failure, *_step_of(solvers))
+    return recorder, row_step, stopped, steps
+
+
 def _policy(exp, stepped: list, stages: list, solvers: list, exchange: Exchange, connections):
-    """The stepping policy over `stepped` (loops as one stage each); with extrapolation, its feeds
-    extrapolated and a policy that keeps the history (order 0 is the plain, fastest path)."""
+    """The stepping policy over `stepped` (loops as one stage each) and the history of exchanged
+    values (None on the plain path); with extrapolation, its feeds extrapolated and a policy that
+    keeps the history (order 0 without step control is the plain, fastest path)."""
     if not exp.extrapolation:
-        return POLICIES[exp.algorithm](stepped)
+        history = History(exchange.array, 0) if exp.tolerance is not None else None
+        return POLICIES[exp.algorithm](stepped), history
     position = {stage[0].name: k for k, stage in enumerate(stages)}
     for solver in solvers:  # members are stepped together, where the first one stands
         position.update(dict.fromkeys((stage[0].name for stage in solver.stages), position[solver.stages[0][0].name]))
     order = int(exp.extrapolation)
-    stepped, history = extrapolated(stepped, exchange, connections, order, exp.step,
-                                    position if exp.algorithm == "gauss-seidel" else None)
+    history = History(exchange.array, order)
+    stepped = extrapolated(stepped, exchange, connections, history,
+                           position if exp.algorithm == "gauss-seidel" else None)
     instances = [stage[0] for stage in stages]
     corrected = instances if order == 2 and all(i.model.can_get_set_state for i in instances) else None
-    return Extrapolating(POLICIES[exp.algorithm](stepped), history, corrected)
+    return Extrapolating(POLICIES[exp.algorithm](stepped), history, corrected), history
 
 
 def _step_of(solvers) -> tuple[float, float]:

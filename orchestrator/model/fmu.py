@@ -37,6 +37,7 @@ class ModelInfo:
     generation_tool: str = ""
     can_get_set_state: bool = False  # canGetAndSetFMUstate: a step can be rolled back
     can_interpolate_inputs: bool = False  # takes input derivatives (fmi2SetRealInputDerivatives)
+    can_vary_step: bool = False  # canHandleVariableCommunicationStepSize
 
     def with_causality(self, *causalities: str) -> list[str]:
         return [v.name for v in self.variables.values() if v.causality in causalities]

@@ -2,7 +2,9 @@
 
 SCENARIO_KEYS = ("description", "connections", "components", "experiment", "record")
 COMPONENT_KEYS = ("fmu", "parameters")
-EXPERIMENT_KEYS = ("start", "stop", "step", "algorithm", "loop_tolerance", "max_iterations", "extrapolation")
+EXPERIMENT_KEYS = ("start", "stop", "step", "algorithm", "loop_tolerance", "max_iterations", "extrapolation",
+                   "tolerance", "min_step", "max_step")
 RECORD_KEYS = ("variables", "interval")
 SWEEP_KEYS = ("description", "scenario", "vary", "derive", "constants", "metrics", "experiment")
 ALGORITHMS = ("gauss-seidel", "jacobi")
+NUMERICS_KEYS = ("loop_tolerance", "max_iterations", "extrapolation", "tolerance", "min_step", "max_step")

@@ -54,6 +54,9 @@ class Experiment:
     loop_tolerance: float = 1e-10  # an algebraic loop is solved when max|residual| <= this * max(1, max|x|)
     max_iterations: int = 50  # per algebraic loop and solve, fixed-point and Newton iterations together
     extrapolation: int = 0  # order of the input polynomial over a step: 0 hold, 1 linear, 2 quadratic
+    tolerance: float | None = None  # step-size control (relative, on the exchanged signals); None: fixed step
+    min_step: float | None = None  # bounds of a controlled step (default step / 1e4 and the record interval)
+    max_step: float | None = None
 
     @property
     def n_steps(self) -> int:
@@ -163,7 +166,30 @@ def numerics_problems(values: Mapping[str, Any]) -> list[tuple[str, str]]:
     order = values.get("extrapolation", Experiment.extrapolation)
     if isinstance(order, bool) or order not in (0, 1, 2):
         found.append(("extrapolation", f"must be 0 (hold), 1 (linear) or 2 (quadratic), got {order!r}"))
+    return found + _control_problems(values)
+
+
+def _control_problems(values: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """tolerance in (0, 1); min_step <= step <= max_step, given only with a tolerance."""
+    found = []
+    tolerance, step = values.get("tolerance"), values["step"]
+    bounds = {key: values.get(key) for key in ("min_step", "max_step")}
+    if tolerance is None:
+        return [(key, "needs a tolerance (without one the step is fixed)")
+                for key, value in bounds.items() if value is not None]
+    if not (_is_number(tolerance) and 0 < tolerance < 1):
+        found.append(("tolerance", f"must be a number in (0, 1), got {tolerance!r}"))
+    for key, value in bounds.items():
+        if value is not None and not (_is_number(value) and value > 0):
+            found.append((key, f"must be a positive number of seconds, got {value!r}"))
+    low, high = bounds["min_step"], bounds["max_step"]
+    if not found and ((low is not None and low > step) or (high is not None and high < step)):
+        found.append(("step", f"step = {step:g} s must lie between min_step and max_step"))
     return found
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def record_interval_problem(interval: float, step: float) -> str | None:

@@ -56,6 +56,9 @@ class ExperimentSpec:
     loop_tolerance: float | None = None
     max_iterations: int | None = None
     extrapolation: int | None = None
+    tolerance: float | None = None
+    min_step: float | None = None
+    max_step: float | None = None
 
 
 @dataclass(frozen=True)

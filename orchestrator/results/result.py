@@ -34,6 +34,7 @@ class Result:
     types: tuple[str, ...] | None = None  # the FMI type of each column; None: all Real
     strings: dict[str, list[str]] = field(default_factory=dict)  # the values of String columns
     ended_by: EndedBy | None = None  # a normal end before the stop time, asked for by an FMU
+    steps: dict | None = None  # under step-size control: accepted, rejected, smallest, largest
 
     def __getitem__(self, column: str) -> np.ndarray:
         if column in self.strings:

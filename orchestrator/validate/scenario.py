@@ -10,7 +10,7 @@ from ..build.library import FmuReferenceError, resolve_fmu_reference
 from ..fmi.model_description import ModelFileError, read_model_info
 from ..model.frozen import FrozenMap
 from ..model.graph import algebraic_loops, feedthrough_cycle
-from ..model.keys import ALGORITHMS
+from ..model.keys import ALGORITHMS, NUMERICS_KEYS
 from ..model.problems import ProblemList
 from ..model.scenario import (
     Component,
@@ -55,6 +55,7 @@ class _Validator:
             if not self.spec.alone:
                 self.unconnected_inputs(components, connections, set(overrides))
             self.feedthrough_loops(components, connections)
+            self.step_control(components, experiment)
         self.problems.raise_if_any()
         scenario = Scenario(self.lines.label, self.spec.path, self.spec.description, FrozenMap(components),
                             tuple(connections), experiment, record, interval, tuple(self.warnings))
@@ -115,8 +116,7 @@ class _Validator:
         spec = self.spec.experiment or ExperimentSpec()
         values = {"start": spec.start, "stop": spec.stop, "step": spec.step,
                   "algorithm": spec.algorithm or ALGORITHMS[0]}
-        numerics = {key: getattr(spec, key) for key in ("loop_tolerance", "max_iterations", "extrapolation")
-                    if getattr(spec, key) is not None}
+        numerics = {key: getattr(spec, key) for key in NUMERICS_KEYS if getattr(spec, key) is not None}
         for key in ("start", "stop", "step"):
             if values[key] is None and not self._reported("experiment", key):
                 values[key] = self.default_experiment(key, components)
@@ -232,6 +232,17 @@ class _Validator:
                          + " cannot be solved: iterating a step needs the FMU state, and "
                          + f"{', '.join(stateless)} cannot get and set it (canGetAndSetFMUstate)",
                          "connections", first.index)
+
+    def step_control(self, components: dict[str, Component], experiment: Experiment) -> None:
+        """A controlled step is rolled back and retried shorter: every FMU must allow both."""
+        if experiment.tolerance is None:
+            return
+        for what, ok in (("get and set its FMU state (canGetAndSetFMUstate)", "can_get_set_state"),
+                         ("take variable steps (canHandleVariableCommunicationStepSize)", "can_vary_step")):
+            unable = [name for name, c in components.items() if not getattr(c.model, ok)]
+            if unable:
+                self.problem("experiment.tolerance", f"step-size control rolls steps back and retries them shorter, "
+                             f"and {', '.join(unable)} cannot {what}", "experiment", "tolerance")
 
     # ---- recording -------------------------------------------------------------------------------
     def record(self, components: dict[str, Component], experiment: Experiment):

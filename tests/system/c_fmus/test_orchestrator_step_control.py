@@ -1,0 +1,70 @@
+"""Step-size control (experiment key `tolerance`) on the coupled linear FMUs of
+test_orchestrator_extrapolation (closed form expm(A t) x0, signals of peak 1): the true largest
+error follows the tolerance, rejected steps are rolled back, rows land on the record grid, and
+FMUs that cannot roll back or vary their step are refused by name."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from orchestrator.errors import ScenarioError
+from orchestrator.master import run
+from tests.fixtures.c_fmus.scenarios import scenario
+
+A = np.array([[-1.0, 1.0], [-1.0, -2.0]])
+X0 = np.array([1.0, 0.0])
+LINKS = ("p.y -> q.u", "q.y -> p.u")
+
+
+def coupled(c_fmus, name: str = "LinearSystem") -> dict:
+    return {"p": (c_fmus[name], {"a": -1.0, "b": 1.0, "x_start": 1.0}),
+            "q": (c_fmus[name], {"a": -2.0, "b": -1.0, "x_start": 0.0})}
+
+
+def true_error(result) -> float:
+    exact = np.array([expm(A * t) @ X0 for t in result.time])
+    return float(np.max(np.abs(np.column_stack([result["p.y"], result["q.y"]]) - exact)))
+
+
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
+@pytest.mark.parametrize("order", [1, 2])
+def test_the_true_error_follows_the_tolerance(c_fmus, tmp_path, algorithm, order):
+    for tolerance in (1e-3, 1e-4, 1e-5):
+        result = run(scenario(tmp_path, coupled(c_fmus), LINKS, stop=4.0, step=0.01, interval=0.1,
+                              settings={"algorithm": algorithm, "extrapolation": order, "tolerance": tolerance}))
+        assert result.stopped is None
+        np.testing.assert_array_equal(result.time, np.arange(41) * 0.1)  # the grid t0 + k * interval
+        assert 0.01 * tolerance <= true_error(result) <= tolerance
+        steps = result.steps
+        assert steps["rejected"] > 0 and steps["smallest"] < 0.01 < steps["largest"] <= 0.1 + 1e-12
+
+
+def test_a_stop_off_the_record_grid_gets_its_own_last_row(c_fmus, tmp_path):
+    result = run(scenario(tmp_path, coupled(c_fmus), LINKS, stop=1.05, step=0.01, interval=0.1,
+                          settings={"extrapolation": 1, "tolerance": 1e-4}))
+    np.testing.assert_allclose(result.time, [*np.arange(11) * 0.1, 1.05], rtol=0, atol=1e-15)
+    assert true_error(result) <= 1e-4
+
+
+def test_fmus_that_cannot_roll_back_or_vary_the_step_are_named(c_fmus, tmp_path):
+    with pytest.raises(ScenarioError) as caught:
+        scenario(tmp_path, {**coupled(c_fmus, "LinearSystemNoState"), "ball": (c_fmus["BouncingBall"], {})}, LINKS,
+                 settings={"tolerance": 1e-4})
+    assert [p.split(": ", 1)[1] for p in caught.value.problems] == [
+        "experiment.tolerance: step-size control rolls steps back and retries them shorter, and p, q cannot get "
+        "and set its FMU state (canGetAndSetFMUstate)",
+        "experiment.tolerance: step-size control rolls steps back and retries them shorter, and ball cannot take "
+        "variable steps (canHandleVariableCommunicationStepSize)"]
+
+
+@pytest.mark.parametrize(("settings", "problem"), [
+    ({"min_step": 1e-4}, "experiment.min_step: needs a tolerance (without one the step is fixed)"),
+    ({"tolerance": 2.0}, "experiment.tolerance: must be a number in (0, 1), got 2.0"),
+    ({"tolerance": 1e-4, "max_step": 1e-3}, "experiment.step: step = 0.01 s must lie between min_step and max_step"),
+])
+def test_control_settings_are_checked(c_fmus, tmp_path, settings, problem):
+    with pytest.raises(ScenarioError) as caught:
+        scenario(tmp_path, coupled(c_fmus), LINKS, stop=1.0, step=0.01, settings=settings)
+    assert [p.split(": ", 1)[1] for p in caught.value.problems] == [problem]
