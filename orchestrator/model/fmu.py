@@ -15,12 +15,22 @@ class Variable:
     variability: str
     description: str
     start: str | None  # as written in modelDescription.xml
-    unit: str = ""  # its own or its declared type's; "" when none
     initial: str | None = None  # "exact", "approx", "calculated" (FMI 2.0 defaults filled in), None for inputs
     minimum: str | None = None  # as written (own attribute, else the declared type's)
     maximum: str | None = None
     items: tuple[tuple[str, int], ...] = ()  # an Enumeration's (name, value) items, in declared order
     declared_type: str | None = None
+    unit: str = ""  # its own or its declared type's; "" when none
+
+
+@dataclass(frozen=True)
+class UnitInfo:
+    """An FMI 2.0 unit definition: value_SI = factor * value + offset, in SI base units to these
+    exponents (kg, m, s, A, K, mol, cd, rad)."""
+
+    exponents: tuple[int, ...]
+    factor: float = 1.0
+    offset: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -35,6 +45,7 @@ class ModelInfo:
     feedthrough: dict[str, frozenset[str]]  # output -> inputs it depends on directly
     default_experiment: dict[str, float] = field(default_factory=dict)  # start/stop/step the FMU gives
     generation_tool: str = ""
+    units: dict[str, UnitInfo] = field(default_factory=dict)  # its UnitDefinitions, by unit name
     can_get_set_state: bool = False  # canGetAndSetFMUstate: a step can be rolled back
     can_interpolate_inputs: bool = False  # takes input derivatives (fmi2SetRealInputDerivatives)
     can_vary_step: bool = False  # canHandleVariableCommunicationStepSize
