@@ -33,8 +33,9 @@ class Steps:
 
 
 def controlled_loop(policy, exchange: Exchange, recorder: Recorder, exp, interval: float, instances: list,
-                    history: History, slots: np.ndarray, interrupted: list, steps: Steps):
-    """Run from exp.start to exp.stop; returns None or the SimulationStopped / EndedBy that ended it."""
+                    history: History, slots: np.ndarray, interrupted: list, steps: Steps, progress=None):
+    """Run from exp.start to exp.stop; returns None or the SimulationStopped / EndedBy that ended it.
+    `progress(k)` is called with the number of record rows done."""
     values = exchange.array
     if not math.isfinite(values.dot(values)) and (bad := exchange.non_finite()):
         return stops.non_finite(exchange, bad, exp.start)
@@ -48,22 +49,18 @@ def controlled_loop(policy, exchange: Exchange, recorder: Recorder, exp, interva
     try:
         while t < exp.stop:
             h, end, on_grid = grid.clip(t, wanted, k)
-            for i, instance in enumerate(instances):
-                states[i] = instance.get_state(states[i])
-            saved[:] = values
+            _save(instances, states, values, saved)
             history.push(t, h)
             failure = policy.step(t, h)
             if failure is not None:
-                return stops.end_requested(failure, exchange, recorder, exp.start, interval) or stops.failed(
-                    failure, t, h)
+                ended = stops.end_requested(failure, exchange, recorder, exp.start, interval)
+                return ended or stops.failed(failure, t, h)
             if not math.isfinite(values.dot(values)) and (bad := exchange.non_finite()):
                 return stops.non_finite(exchange, bad, end)
             errors, nodes = step_error(history, int(exp.extrapolation), h, slots)
             decision = controller.propose(norm(errors, values[slots]), h, nodes)
             if not decision.accept:
-                for instance, state in zip(instances, states):
-                    instance.set_state(state)
-                values[:] = saved
+                _restore(instances, states, values, saved)
                 steps.rejected += 1
                 wanted = decision.h_next
                 continue
@@ -71,6 +68,8 @@ def controlled_loop(policy, exchange: Exchange, recorder: Recorder, exp, interva
             norm.observe(values[slots])
             if on_grid:
                 recorder.record() if k <= grid.count else recorder.record_last(end)
+                if progress is not None:
+                    progress(k)
                 k += 1
             # a step shortened to land on the grid says nothing against the step wanted before
             wanted = max(decision.h_next, wanted) if h < wanted else decision.h_next
@@ -82,3 +81,17 @@ def controlled_loop(policy, exchange: Exchange, recorder: Recorder, exp, interva
             if state is not None:
                 instance.free_state(state)
     return None
+
+
+def _save(instances: list, states: list, values: np.ndarray, saved: np.ndarray) -> None:
+    """The FMU states and exchanged values at the start of a step (state objects reused)."""
+    for i, instance in enumerate(instances):
+        states[i] = instance.get_state(states[i])
+    saved[:] = values
+
+
+def _restore(instances: list, states: list, values: np.ndarray, saved: np.ndarray) -> None:
+    """Roll a rejected step back: every FMU to its state at the step's start, the values too."""
+    for instance, state in zip(instances, states):
+        instance.set_state(state)
+    values[:] = saved

@@ -80,13 +80,16 @@ def _march(scenario: Scenario, policy, history, exchange: Exchange, instances: d
             return time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress)
     else:
         row_step = scenario.record_interval or exp.step
-        recorder, steps = Recorder(exchange, RecordGrid(exp.start, exp.stop, row_step).count, 1), Steps()
+        rows = RecordGrid(exp.start, exp.stop, row_step).count
+        recorder, steps = Recorder(exchange, rows, 1), Steps()
+        if progress is not None:
+            progress.start(rows)  # counted in record rows: the number of steps is not known before
         slots = np.array(sorted({exchange.index[f"{c.source}.{c.output}"] for c in scenario.connections
                                  if f"{c.source}.{c.output}" in exchange.index}), dtype=int)
 
         def march():
             return controlled_loop(policy, exchange, recorder, exp, row_step, list(instances.values()), history,
-                                   slots, interrupted, steps)
+                                   slots, interrupted, steps, progress)
     try:
         stopped = march()
     except LoopNotConverged as stop:
