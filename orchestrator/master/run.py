@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from contextlib import ExitStack
 
 import numpy as np
@@ -15,6 +16,7 @@ from ..signals import stop_signals_as_flag
 from . import stops
 from .algebraic_loops import LoopCallFailed, LoopNotConverged, loop_solvers, with_loops
 from .controlled import Steps, controlled_loop
+from .drive import Drive, Driven, DriveWriters, checked
 from .exchange import Exchange
 from .extrapolation import Extrapolating, History, extrapolated
 from .loop import time_loop
@@ -23,12 +25,14 @@ from .recorder import Recorder
 from .step_control import RecordGrid
 
 
-def run(scenario: Scenario, progress=None) -> Result:
+def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = None) -> Result:
     """Run the scenario; a run that stops early (an FMU's failure, Ctrl-C in the loop) returns its
     rows so far with `stopped` set; one that an FMU ended (fmi2Terminated) ends normally, with its
     last row at that time and `ended_by` set. Raises FmiError if an FMU cannot be instantiated or
     initialized, Interrupted on Ctrl-C before the loop. `progress`, if given, has `start(n_steps)`
-    and is called with the number of steps done every so often."""
+    and is called with the number of steps done every so often. `drives` sets free inputs from
+    functions of time (see master.drive)."""
+    drives = checked(scenario, drives)
     exp = scenario.experiment
     recorded = scenario.recorded_variables()
     names = list(scenario.components)
@@ -46,11 +50,15 @@ def run(scenario: Scenario, progress=None) -> Result:
         exchange = Exchange(instances, scenario.connections, recorded)
         stages = [(inst, exchange.feeds[name], inst.stepper(), exchange.readers.get(name))
                   for name, inst in instances.items()]
+        writers = DriveWriters(instances, drives)
+        if (failure := writers.write(exp.start, 0.0)) is not None:
+            raise failure.instance.failure(failure.function, failure.status, exp.start)
         solvers = loop_solvers(algebraic_loops(scenario.components, scenario.connections), stages, exchange, exp)
         cleanup.callback(lambda: [solver.free_states() for solver in solvers])
         _initialize(stages, solvers, exp.start)
         _stop_if(interrupted, "during initialization")
         policy, history = _policy(exp, with_loops(stages, solvers), stages, solvers, exchange, scenario.connections)
+        policy = Driven(policy, writers) if drives else policy
         recorder, row_step, stopped, steps = _march(scenario, policy, history, exchange, instances, solvers,
                                                     interrupted, progress)
         ended_by = stopped if isinstance(stopped, EndedBy) else None
