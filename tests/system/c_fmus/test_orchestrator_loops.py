@@ -69,3 +69,25 @@ def test_a_loop_of_integers_is_refused(c_fmus, tmp_path):
         "loops can be iterated",
         "connections: b.int_out -> a.int_in closes a direct-feedthrough loop with an integer value: only Real "
         "loops can be iterated"]
+
+
+def ramp(t: float, _h: float) -> float:
+    return t
+
+
+def test_a_loop_that_stops_converging_in_a_step_keeps_the_rows_before_it(c_fmus, tmp_path):
+    # Units: work = torque * angle_in; Feedthrough: y = u + 1; work -> u, y -> angle_in, so
+    # work = torque / (1 - torque), with torque = t driven: no solution in the step from t = 1 s
+    components = {"w": (c_fmus["Units"], {}), "b": (c_fmus["Feedthrough"], {"k": 1.0, "c": 1.0})}
+    s = scenario(tmp_path, components, ("w.work -> b.u", "b.y -> w.angle_in"), stop=2.0, step=0.1,
+                 record=["w.work"])
+    result = run(s, drives={"w.torque": ramp})
+    stop = result.stopped
+    assert stop is not None and stop.status == "not-converged" and stop.time == pytest.approx(1.0)
+    assert str(stop).startswith("run stopped at t = 1 s: algebraic loop w + b (w.work -> b.u, b.y -> w.angle_in) "
+                                "did not converge in the step from t = 1 s to 1.1 s: ")
+    assert "iterations, residual" in str(stop) and "\n" not in str(stop)
+    t = result.time
+    np.testing.assert_allclose(t, np.arange(11) * 0.1, atol=1e-12)  # the rows up to the step that failed
+    torque = np.maximum(t - 0.1, 0.0)  # each row is the end of a step driven with the torque at its start
+    np.testing.assert_allclose(result["w.work"], torque / (1 - torque), rtol=1e-9, atol=1e-12)
