@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 # The commands, in the order `--help` lists them: each is the module of this package of that name
 # (hyphens become underscores), holding its `COMMAND`. Imported inside main(), so that Ctrl-C while
 # they load is handled like any other.
-COMMANDS = ("build", "validate", "run", "sweep", "export", "reproduce", "frequency-response")
+COMMANDS = ("build", "validate", "run", "sweep", "convergence", "export", "reproduce", "frequency-response")
 PLUGINS = "orchestrator.commands"  # entry-point group: installed packages add commands (a Command each)
 
 

@@ -52,7 +52,10 @@ def _read_model_info(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
         feedthrough[unknown.variable.name] = inputs if deps is None else frozenset(d.name for d in deps) & inputs
     cs = md.coSimulation
     return ModelInfo(path, md.guid, cs.modelIdentifier if cs else "", cs is not None, variables, feedthrough,
-                     _default_experiment(md.defaultExperiment), md.generationTool or "", _units(md))
+                     _default_experiment(md.defaultExperiment), md.generationTool or "", _units(md),
+                     can_get_set_state=bool(cs and cs.canGetAndSetFMUstate),
+                     can_interpolate_inputs=bool(cs and cs.canInterpolateInputs),
+                     can_vary_step=bool(cs and cs.canHandleVariableCommunicationStepSize))
 
 
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")

@@ -8,7 +8,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from ..model.keys import COMPONENT_KEYS, EXPERIMENT_KEYS, RECORD_KEYS, SCENARIO_KEYS
+from ..model.keys import COMPONENT_KEYS, EXPERIMENT_KEYS, NUMERICS_KEYS, RECORD_KEYS, SCENARIO_KEYS
 from ..model.problems import ProblemList
 from ..model.scenario import Connection
 from ..model.spec import ComponentSpec, ConnectionSpec, ExperimentSpec, LineMap, RecordSpec, ScenarioSpec
@@ -110,6 +110,9 @@ class _Reader:
         for key in ("start", "stop", "step"):
             if key in table:
                 values[key] = self.seconds(("experiment", key), table[key])
+        for key in NUMERICS_KEYS:
+            if key in table:  # checked with the rest of the experiment by the validator
+                values[key] = table[key]
         algorithm = table.get("algorithm")
         if algorithm is not None and not isinstance(algorithm, str):
             self.problem(("experiment", "algorithm"), f"must be a string, got {algorithm!r}")

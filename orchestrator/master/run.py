@@ -5,17 +5,24 @@ from __future__ import annotations
 from collections.abc import Mapping
 from contextlib import ExitStack
 
+import numpy as np
+
 from ..errors import Interrupted
 from ..fmi import FmuInstance, Status
-from ..model.graph import stepping_order
+from ..model.graph import algebraic_loops, stepping_order
 from ..model.scenario import Scenario
 from ..results import EndedBy, Result
 from ..signals import stop_signals_as_flag
+from . import stops
+from .algebraic_loops import LoopCallFailed, LoopNotConverged, loop_solvers, with_loops
+from .controlled import Steps, controlled_loop
 from .drive import Drive, Driven, DriveWriters, checked
 from .exchange import Exchange
+from .extrapolation import Extrapolating, History, extrapolated
 from .loop import time_loop
 from .policies import POLICIES
 from .recorder import Recorder
+from .step_control import RecordGrid
 
 
 def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = None) -> Result:
@@ -28,7 +35,6 @@ def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = 
     drives = checked(scenario, drives)
     exp = scenario.experiment
     recorded = scenario.recorded_variables()
-    every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
     names = list(scenario.components)
     order = stepping_order(names, scenario.connections) if exp.algorithm == "gauss-seidel" else names
     with stop_signals_as_flag() as interrupted, ExitStack() as cleanup:
@@ -47,17 +53,18 @@ def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = 
         writers = DriveWriters(instances, drives)
         if (failure := writers.write(exp.start, 0.0)) is not None:
             raise failure.instance.failure(failure.function, failure.status, exp.start)
-        _initialize(stages, exp.start)
+        solvers = loop_solvers(algebraic_loops(scenario.components, scenario.connections), stages, exchange, exp)
+        cleanup.callback(lambda: [solver.free_states() for solver in solvers])
+        _initialize(stages, solvers, exp.start)
         _stop_if(interrupted, "during initialization")
-        recorder = Recorder(exchange, exp.n_steps, every)
-        if progress is not None:
-            progress.start(exp.n_steps)
-        policy = POLICIES[exp.algorithm](stages)
+        policy, history = _policy(exp, with_loops(stages, solvers), stages, solvers, exchange, scenario.connections)
         policy = Driven(policy, writers) if drives else policy
-        stopped = time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress)
+        recorder, row_step, stopped, steps = _march(scenario, policy, history, exchange, instances, solvers,
+                                                    interrupted, progress)
         ended_by = stopped if isinstance(stopped, EndedBy) else None
-        result = recorder.result(exchange, recorded, exp.start, exp.step, None if ended_by else stopped)
+        result = recorder.result(exchange, recorded, exp.start, row_step, None if ended_by else stopped)
         result.ended_by = ended_by
+        result.steps = steps.as_dict() if steps is not None else None
         return result
 
 
@@ -66,9 +73,67 @@ def _stop_if(interrupted: list, when: str) -> None:
         raise Interrupted(f"run interrupted {when}; nothing was computed")
 
 
-def _initialize(stages, start: float) -> None:
-    """Initialization mode: propagate values through feedthrough chains (loops were refused, so
-    one pass per instance suffices), then leave it."""
+def _march(scenario: Scenario, policy, history, exchange: Exchange, instances: dict, solvers: list, interrupted,
+           progress):
+    """The time loop, fixed or controlled: (recorder, time between rows (of `every` steps when
+    fixed), the stop or None, the controller's Steps or None)."""
+    exp = scenario.experiment
+    if exp.tolerance is None:
+        every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
+        recorder, row_step, steps = Recorder(exchange, exp.n_steps, every), exp.step, None
+        if progress is not None:
+            progress.start(exp.n_steps)
+
+        def march():
+            return time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress)
+    else:
+        row_step = scenario.record_interval or exp.step
+        rows = RecordGrid(exp.start, exp.stop, row_step).count
+        recorder, steps = Recorder(exchange, rows, 1), Steps()
+        if progress is not None:
+            progress.start(rows)  # counted in record rows: the number of steps is not known before
+        slots = np.array(sorted({exchange.index[f"{c.source}.{c.output}"] for c in scenario.connections
+                                 if f"{c.source}.{c.output}" in exchange.index}), dtype=int)
+
+        def march():
+            return controlled_loop(policy, exchange, recorder, exp, row_step, list(instances.values()), history,
+                                   slots, interrupted, steps, progress)
+    try:
+        stopped = march()
+    except LoopNotConverged as stop:
+        stopped = stops.loop_not_converged(stop)
+    except LoopCallFailed as failed:
+        stopped = stops.failed(failed.failure, *_step_of(solvers))
+    return recorder, row_step, stopped, steps
+
+
+def _policy(exp, stepped: list, stages: list, solvers: list, exchange: Exchange, connections):
+    """The stepping policy over `stepped` (loops as one stage each) and the history of exchanged
+    values (None on the plain path); with extrapolation, its feeds extrapolated and a policy that
+    keeps the history (order 0 without step control is the plain, fastest path)."""
+    if not exp.extrapolation:
+        history = History(exchange.array, 0) if exp.tolerance is not None else None
+        return POLICIES[exp.algorithm](stepped), history
+    position = {stage[0].name: k for k, stage in enumerate(stages)}
+    for solver in solvers:  # members are stepped together, where the first one stands
+        position.update(dict.fromkeys((stage[0].name for stage in solver.stages), position[solver.stages[0][0].name]))
+    order = int(exp.extrapolation)
+    history = History(exchange.array, order)
+    stepped = extrapolated(stepped, exchange, connections, history,
+                           position if exp.algorithm == "gauss-seidel" else None)
+    instances = [stage[0] for stage in stages]
+    corrected = instances if order == 2 and all(i.model.can_get_set_state for i in instances) else None
+    return Extrapolating(POLICIES[exp.algorithm](stepped), history, corrected), history
+
+
+def _step_of(solvers) -> tuple[float, float]:
+    """(t, h) of the step a loop was iterating when one of its calls failed."""
+    return next(solver.stepping for solver in solvers if solver.stepping is not None)
+
+
+def _initialize(stages, solvers, start: float) -> None:
+    """Initialization mode: propagate values through feedthrough chains (one pass per instance
+    suffices; each pass solves the algebraic loops afresh), then leave it."""
     for instance, *_ in stages:
         instance.enter_initialization_mode()
     for _ in stages:
@@ -76,6 +141,11 @@ def _initialize(stages, start: float) -> None:
             for function, call in (("fmi2SetReal", feed), ("fmi2GetReal", read)):
                 if call is not None and (status := call()) > Status.WARNING:
                     raise instance.failure(getattr(call, "function", function), status, start)
+        for solver in solvers:
+            try:
+                solver.initialize(start)
+            except LoopCallFailed as failed:
+                raise failed.failure.instance.failure(failed.failure.function, failed.failure.status, start) from None
     for instance, *_ in stages:
         instance.exit_initialization_mode()
     for instance, _, _, read in stages:

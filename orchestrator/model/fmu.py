@@ -46,6 +46,9 @@ class ModelInfo:
     default_experiment: dict[str, float] = field(default_factory=dict)  # start/stop/step the FMU gives
     generation_tool: str = ""
     units: dict[str, UnitInfo] = field(default_factory=dict)  # its UnitDefinitions, by unit name
+    can_get_set_state: bool = False  # canGetAndSetFMUstate: a step can be rolled back
+    can_interpolate_inputs: bool = False  # takes input derivatives (fmi2SetRealInputDerivatives)
+    can_vary_step: bool = False  # canHandleVariableCommunicationStepSize
 
     def with_causality(self, *causalities: str) -> list[str]:
         return [v.name for v in self.variables.values() if v.causality in causalities]

@@ -57,6 +57,12 @@ class Experiment:
     stop: float
     step: float
     algorithm: str = "gauss-seidel"
+    loop_tolerance: float = 1e-10  # an algebraic loop is solved when max|residual| <= this * max(1, max|x|)
+    max_iterations: int = 50  # per algebraic loop and solve, fixed-point and Newton iterations together
+    extrapolation: int = 0  # order of the input polynomial over a step: 0 hold, 1 linear, 2 quadratic
+    tolerance: float | None = None  # step-size control (relative, on the exchanged signals); None: fixed step
+    min_step: float | None = None  # bounds of a controlled step (default step / 1e4 and the record interval)
+    max_step: float | None = None
 
     @property
     def n_steps(self) -> int:
@@ -131,6 +137,7 @@ def experiment_problems(values: Mapping[str, Any], record_interval: float | None
     if algorithm not in ALGORITHMS:
         found.append(("algorithm", f"{algorithm!r} is not one of {', '.join(ALGORITHMS)}"
                                    f"{suggestion(str(algorithm), ALGORITHMS)}"))
+    found += numerics_problems(values)
     if stop <= start:
         return found + [("stop", f"stop = {stop:g} s must be after start = {start:g} s")]
     if step <= 0:
@@ -151,6 +158,44 @@ def experiment_problems(values: Mapping[str, Any], record_interval: float | None
     if record_interval is not None and (problem := record_interval_problem(record_interval, step)):
         found.append(("step", f"the [record] interval {problem}"))
     return found
+
+
+def numerics_problems(values: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """The loop and extrapolation settings' own rules (absent ones take the defaults)."""
+    found = []
+    tolerance = values.get("loop_tolerance", Experiment.loop_tolerance)
+    if not (isinstance(tolerance, (int, float)) and not isinstance(tolerance, bool) and 0 < tolerance < 1):
+        found.append(("loop_tolerance", f"must be a number in (0, 1), got {tolerance!r}"))
+    iterations = values.get("max_iterations", Experiment.max_iterations)
+    if not (isinstance(iterations, int) and not isinstance(iterations, bool) and 1 <= iterations <= 10_000):
+        found.append(("max_iterations", f"must be a whole number from 1 to 10000, got {iterations!r}"))
+    order = values.get("extrapolation", Experiment.extrapolation)
+    if isinstance(order, bool) or order not in (0, 1, 2):
+        found.append(("extrapolation", f"must be 0 (hold), 1 (linear) or 2 (quadratic), got {order!r}"))
+    return found + _control_problems(values)
+
+
+def _control_problems(values: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """tolerance in (0, 1); min_step <= step <= max_step, given only with a tolerance."""
+    found = []
+    tolerance, step = values.get("tolerance"), values["step"]
+    bounds = {key: values.get(key) for key in ("min_step", "max_step")}
+    if tolerance is None:
+        return [(key, "needs a tolerance (without one the step is fixed)")
+                for key, value in bounds.items() if value is not None]
+    if not (_is_number(tolerance) and 0 < tolerance < 1):
+        found.append(("tolerance", f"must be a number in (0, 1), got {tolerance!r}"))
+    for key, value in bounds.items():
+        if value is not None and not (_is_number(value) and value > 0):
+            found.append((key, f"must be a positive number of seconds, got {value!r}"))
+    low, high = bounds["min_step"], bounds["max_step"]
+    if not found and ((low is not None and low > step) or (high is not None and high < step)):
+        found.append(("step", f"step = {step:g} s must lie between min_step and max_step"))
+    return found
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def record_interval_problem(interval: float, step: float) -> str | None:

@@ -53,6 +53,12 @@ class ExperimentSpec:
     stop: float | None = None
     step: float | None = None
     algorithm: str | None = None
+    loop_tolerance: float | None = None
+    max_iterations: int | None = None
+    extrapolation: int | None = None
+    tolerance: float | None = None
+    min_step: float | None = None
+    max_step: float | None = None
 
 
 @dataclass(frozen=True)
