@@ -283,7 +283,7 @@ scenario = "{FIG2}"
 [experiment]
 stop = 2.0
 [vary]
-"plant.m1" = [4.333e-4, -1.0]
+"plant.m1" = [4.333e-4, 0.0]
 "source.amplitude" = [3e-5, 1e3]
 "source.f" = [0.4, 2.0]
 [metrics]
@@ -304,7 +304,7 @@ speed = {{ kind = "mean_abs", signal = "plant.vx", window = 1.0, frequency = "so
         (4.333e-4, 1e3, 2.0): r"run stopped at t = .*: plant: fmi2DoStep returned fmi2Discard.*",
     }
     for values in by_values:
-        if values[0] < 0:  # the FMU refuses a negative mass at initialization
+        if values[0] == 0:  # within the declared min (0), but the FMU refuses a massless link at initialization
             expected_failures[values] = r"FmiError: plant: fmi2\w+ returned fmi2(Error|Fatal).*"
     assert len(expected_failures) == 7
     for values, message in expected_failures.items():
