@@ -5,6 +5,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -37,7 +38,14 @@ def installed(tmp_path_factory):
     _run([sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "-q", "-w", str(base / "dist")], base, env)
     wheel = next((base / "dist").glob("*.whl"))
     _run([sys.executable, "-m", "venv", str(base / "venv")], base, env)
-    _run([str(base / "venv/bin/pip"), "install", "-q", str(wheel)], base, env, timeout=900)
+    # The dependencies come from this test run's own environment (a path in a .pth file: no package
+    # of the checkout, and no editable finder, since .pth files there are not processed), so the
+    # install takes seconds; `pip check` then holds the wheel's declared requirements against them.
+    where = "import sysconfig; print(sysconfig.get_path('purelib'))"
+    purelib = _run([str(base / "venv/bin/python"), "-c", where], base, env).stdout.strip()
+    Path(purelib, "test-dependencies.pth").write_text(sysconfig.get_path("purelib") + "\n")
+    _run([str(base / "venv/bin/pip"), "install", "-q", "--no-deps", str(wheel)], base, env, timeout=900)
+    _run([str(base / "venv/bin/pip"), "check"], base, env)
     work = base / "work"
     work.mkdir()
     return wheel, base / "venv/bin", work, env
@@ -68,7 +76,8 @@ def test_build_writes_the_fmus_to_a_chosen_folder(installed):
     _, bin_dir, work, env = installed
     out = work / "my-fmus"
     _run([str(bin_dir / "orchestrator"), "build", "--out", str(out)], work, env)
-    assert sorted(p.name for p in out.glob("*.fmu")) == ["FirstOrder.fmu", "Rio.fmu", "Sine.fmu", "Swimmer.fmu"]
+    assert sorted(p.name for p in out.glob("*.fmu")) == ["FirstOrder.fmu", "Rio.fmu", "Sine.fmu", "Swimmer.fmu",
+                                                         "Swimmer4.fmu", "Swimmer5.fmu"]
 
 
 def test_reproduce_quick_runs_outside_the_checkout(installed):
