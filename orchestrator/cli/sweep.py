@@ -6,7 +6,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..sweep.cache import CACHE_FOLDER
+from ..sweep import CACHE_FOLDER  # the package only: its modules load when a sweep runs
 from .command import Command, add_where_arguments, check_where, free_for_file, output_dir
 
 

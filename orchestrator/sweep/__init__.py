@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import importlib
 
-_EXPORTS = {"CACHE_FOLDER": ".cache", "Metric": ".spec", "Sweep": ".spec", "Variant": ".spec",
+CACHE_FOLDER = ".sweep-cache"  # OUT/.sweep-cache/<key>.json: finished variants, for resuming (cache.py)
+_EXPORTS = {"Metric": ".spec", "Sweep": ".spec", "Variant": ".spec",
             "SweepSummary": ".run", "run_sweep": ".run"}
-__all__ = list(_EXPORTS)
+__all__ = ["CACHE_FOLDER", *_EXPORTS]
 
 
 def __getattr__(name: str):

@@ -21,7 +21,6 @@ from typing import Any
 from ..files import atomic_write, sha256_file
 from ..model.scenario import Scenario
 
-CACHE_FOLDER = ".sweep-cache"
 FORMAT = 2  # bump when what a record holds, or how metrics are computed, changes
 
 

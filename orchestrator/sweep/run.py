@@ -18,7 +18,8 @@ from typing import Any
 from ..errors import OrchestratorError
 from ..files import atomic_write
 from ..signals import check_stop
-from .cache import CACHE_FOLDER, SweepCache, file_digest, variant_key
+from . import CACHE_FOLDER
+from .cache import SweepCache, file_digest, variant_key
 from .executors import WorkerLost, executor_for
 from .spec import Sweep, Variant
 from .variant import VariantJob, failed, run_variant
