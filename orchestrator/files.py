@@ -134,3 +134,17 @@ def _alive(pid: int) -> bool:
     except PermissionError:  # another user's process
         return True
     return True
+
+
+def prune_cache(folder: Path, keep: int, current: Path | None = None) -> None:
+    """Keep the `keep` most recently used entries of a cache folder (this user's; `current` always
+    stays): a cache that grows with every new input is bounded."""
+    try:
+        entries = [e for e in os.scandir(folder) if e.is_dir(follow_symlinks=False)
+                   and e.stat(follow_symlinks=False).st_uid == os.getuid()]
+    except OSError:
+        return
+    entries.sort(key=lambda e: e.stat(follow_symlinks=False).st_mtime_ns, reverse=True)
+    for entry in entries[keep:]:
+        if current is None or Path(entry.path) != Path(current):
+            shutil.rmtree(entry.path, ignore_errors=True)

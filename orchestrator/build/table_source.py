@@ -10,7 +10,8 @@ exported to SSP it runs in libcosim or any FMI tool with the same numbers).
 A scenario names it `fmu = "@table/drive.csv"` (the file relative to the scenario). The FMU's
 parameter `interpolation` is 1 (linear between rows, the default) or 0 (hold the last row);
 before the first and after the last row the outputs hold the first and last values. The FMU is
-built once per table content into the per-user cache (a private folder) and found by its digest.
+built once per table content into the per-user cache (a private folder) and found by its digest;
+the cache keeps the 64 most recently used tables.
 """
 
 from __future__ import annotations
@@ -18,16 +19,18 @@ from __future__ import annotations
 import csv
 import hashlib
 import math
+import os
 import re
 import shutil
 from pathlib import Path
 
 from ..errors import UserError
-from ..files import private_dir, user_cache_root
+from ..files import private_dir, prune_cache, user_cache_root
 from .blocks import Block
 from .fmu_build import build_block
 
 MAX_TABLE_BYTES = 256 * 2**20
+MAX_CACHED_TABLES = 64  # table FMUs kept in the per-user cache, the most recently used
 COLUMN = re.compile(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\[([^\]]+)\])?\s*")
 
 SCRIPT = '''{description!r}
@@ -93,9 +96,11 @@ def table_fmu(path: Path) -> Path:
     digest = hashlib.sha256(data).hexdigest()
     columns = _columns(path, data)
     name = f"Table_{digest[:12]}"  # unique per content: pythonfmu FMUs of a process share one module cache
-    folder = private_dir(user_cache_root() / "tables" / digest)
+    tables = private_dir(user_cache_root() / "tables")
+    folder = private_dir(tables / digest)
     target = folder / f"{name}.fmu"
     if target.is_file():
+        os.utime(folder)  # most recently used: the last to be pruned
         return target
     work = folder / "block"
     shutil.rmtree(work, ignore_errors=True)
@@ -106,6 +111,7 @@ def table_fmu(path: Path) -> Path:
     script.write_text(SCRIPT.format(name=name, columns=columns, description=description))
     build_block(Block(name, script, (work / "table.csv",), feedthrough=()), folder)
     shutil.rmtree(work, ignore_errors=True)
+    prune_cache(tables, MAX_CACHED_TABLES, current=folder)
     return target
 
 

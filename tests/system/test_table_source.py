@@ -91,3 +91,18 @@ def test_a_broken_table_is_one_line_naming_the_file_and_row(folder, capsys, tabl
     (line,) = capsys.readouterr().err.splitlines()
     assert line.startswith(f"error: {path}:2: components.drive.fmu: ") and line.endswith(
         f"{folder / 'drive.csv'}{message}")
+
+
+def test_the_table_cache_keeps_the_most_recently_used(folder, monkeypatch):
+    from orchestrator.build import table_source
+    from orchestrator.files import user_cache_root
+
+    monkeypatch.setattr(table_source, "MAX_CACHED_TABLES", 2)
+    fmus = []
+    for k in range(3):
+        path = folder / f"t{k}.csv"
+        path.write_text(f"time,y\n0.0,{k}\n1.0,{k + 1}\n")
+        fmus.append(table_source.table_fmu(path))
+    kept = sorted(p.name for p in (user_cache_root() / "tables").iterdir())
+    assert len(kept) == 2 and fmus[0].parent.name not in kept and fmus[2].is_file()
+    assert (user_cache_root() / "tables").stat().st_mode & 0o777 == 0o700
