@@ -107,6 +107,22 @@ def assert_clean_answer(code: int, err: list[str], path: Path) -> None:
     assert all(path.name in line for line in errors), errors  # each names the file
 
 
+def fuzz(strategy, path: Path, capsys, examples: int, prepare=lambda data: data) -> None:
+    """Validate `examples` generated inputs written to `path`: each a clean answer, most refused."""
+    codes = []
+
+    @settings(FUZZ, max_examples=examples)
+    @given(data=strategy)
+    def check(data):
+        path.write_bytes(prepare(data))
+        code, err = validate(path, capsys)
+        assert_clean_answer(code, err, path)
+        codes.append(code)
+
+    check()
+    assert_mostly_broken(codes, examples)
+
+
 def _base_scenario(fmus: dict[str, Path]) -> dict:
     doc = tomllib.loads((SCENARIOS / "fig2_sine_2hz.toml").read_text())
     doc["components"]["source"]["fmu"] = str(fmus["Sine"])
@@ -137,18 +153,7 @@ def test_the_unmutated_inputs_are_valid(scenario_file, tmp_path, capsys, ssp_arc
 
 @pytest.mark.timeout(900)
 def test_broken_scenario_files(base_scenario, tmp_path, capsys):
-    path, codes = tmp_path / "fuzzed_scenario.toml", []
-
-    @FUZZ
-    @given(data=toml_text(base_scenario))
-    def check(data):
-        path.write_bytes(data)
-        code, err = validate(path, capsys)
-        assert_clean_answer(code, err, path)
-        codes.append(code)
-
-    check()
-    assert_mostly_broken(codes, 130)
+    fuzz(toml_text(base_scenario), tmp_path / "fuzzed_scenario.toml", capsys, 130)
 
 
 def _base_sweep(scenario: Path) -> dict:
@@ -163,21 +168,10 @@ def _base_sweep(scenario: Path) -> dict:
 
 @pytest.mark.timeout(900)
 def test_broken_sweep_files(scenario_file, tmp_path, capsys):
-    path, codes = tmp_path / "fuzzed_sweep.toml", []
+    def as_sweep(data: bytes) -> bytes:  # validate reads a file as a sweep by its top-level key
+        return data if data.lstrip().startswith(b"scenario") else f"scenario = {str(scenario_file)!r}\n".encode() + data
 
-    @FUZZ
-    @given(data=toml_text(_base_sweep(scenario_file)))
-    def check(data):
-        path.write_bytes(data)
-        if not data.lstrip().startswith(b"scenario"):  # validate reads it as a sweep by its top-level key
-            data = f"scenario = {str(scenario_file)!r}\n".encode() + data
-            path.write_bytes(data)
-        code, err = validate(path, capsys)
-        assert_clean_answer(code, err, path)
-        codes.append(code)
-
-    check()
-    assert_mostly_broken(codes, 130)
+    fuzz(toml_text(_base_sweep(scenario_file)), tmp_path / "fuzzed_sweep.toml", capsys, 130, as_sweep)
 
 
 @pytest.fixture(scope="module")
@@ -252,16 +246,4 @@ def ssp_bytes(draw, entries):
 
 @pytest.mark.timeout(900)
 def test_broken_ssp_archives(ssp_archive, tmp_path, capsys):
-    entries = _entries(ssp_archive)
-    path, codes = tmp_path / "fuzzed.ssp", []
-
-    @settings(FUZZ, max_examples=90)
-    @given(data=ssp_bytes(entries))
-    def check(data):
-        path.write_bytes(data)
-        code, err = validate(path, capsys)
-        assert_clean_answer(code, err, path)
-        codes.append(code)
-
-    check()
-    assert_mostly_broken(codes, 90)
+    fuzz(ssp_bytes(_entries(ssp_archive)), tmp_path / "fuzzed.ssp", capsys, 90)
