@@ -98,11 +98,16 @@ def temporary_dir(prefix: str) -> Path:
     return folder
 
 
+_swept: set[tuple[Path, str]] = set()  # (folder, prefix) already cleared by this process
+
+
 def process_temporary_dir(prefix: str) -> Path:
     """A new private temporary folder named `<prefix><pid>-...`; what a killed process left under
     that name is removed first (see remove_left_behind)."""
     folder = Path(tempfile.gettempdir())
-    remove_left_behind(folder, prefix)
+    if (folder, prefix) not in _swept:  # once per process: what later dies is the next process's
+        _swept.add((folder, prefix))
+        remove_left_behind(folder, prefix)
     return Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-", dir=folder))
 
 
