@@ -11,6 +11,7 @@ import atexit
 import contextlib
 import hashlib
 import os
+import re
 import shutil
 import stat
 import tempfile
@@ -38,7 +39,7 @@ def atomic_write(path: str | os.PathLike, content: bytes | str | Callable[[Binar
     KeyboardInterrupt included, the temporary file is removed and `path` is untouched. The file
     gets the user's umask, as a plain open() would give it."""
     path = Path(path)
-    remove_left_behind(path.parent, f".{path.name}.")
+    _clear_once(path.parent, LEFT_PARTS)  # a listing per folder and process, not per write
     fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}-", suffix=".part", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as out:
@@ -98,29 +99,34 @@ def temporary_dir(prefix: str) -> Path:
     return folder
 
 
-_swept: set[tuple[Path, str]] = set()  # (folder, prefix) already cleared by this process
+# what a process killed outright (kill -9, a power cut) leaves: named with its process id
+LEFT_PARTS = re.compile(r"\..+\.(\d+)-[^.]*\.part")  # atomic_write's temporary files
+_cleared: set[tuple[Path, str]] = set()  # (folder, pattern) already cleared by this process
 
 
 def process_temporary_dir(prefix: str) -> Path:
     """A new private temporary folder named `<prefix><pid>-...`; what a killed process left under
-    that name is removed first (see remove_left_behind)."""
+    that name is removed first (once per process)."""
     folder = Path(tempfile.gettempdir())
-    if (folder, prefix) not in _swept:  # once per process: what later dies is the next process's
-        _swept.add((folder, prefix))
-        remove_left_behind(folder, prefix)
+    _clear_once(folder, re.compile(re.escape(prefix) + r"(\d+)-.*"))
     return Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-", dir=folder))
 
 
-def remove_left_behind(folder: Path, prefix: str) -> None:
-    """Remove the entries `<prefix><pid>-...` of `folder` that are this user's and whose process
-    is gone: what a process killed outright (kill -9, a power cut) could not clean up itself."""
+def _clear_once(folder: Path, pattern: re.Pattern) -> None:
+    if (folder, pattern.pattern) not in _cleared:  # what dies later is the next process's to clear
+        _cleared.add((folder, pattern.pattern))
+        remove_left_behind(folder, pattern)
+
+
+def remove_left_behind(folder: Path, pattern: re.Pattern) -> None:
+    """Remove the entries of `folder` whose name `pattern` matches, that are this user's, and
+    whose process (the pattern's group 1) is gone."""
     try:
-        entries = [e for e in os.scandir(folder) if e.name.startswith(prefix)]
+        entries = [(e, m) for e in os.scandir(folder) if (m := pattern.fullmatch(e.name))]
     except OSError:
         return
-    for entry in entries:
-        pid = entry.name[len(prefix):].split("-", 1)[0]
-        if not pid.isdigit() or _alive(int(pid)):
+    for entry, match in entries:
+        if _alive(int(match.group(1))):
             continue
         with contextlib.suppress(OSError):
             if entry.stat(follow_symlinks=False).st_uid != os.getuid():
