@@ -28,23 +28,34 @@ COMMANDS = ("build", "validate", "run", "sweep", "convergence", "export", "repro
 PLUGINS = "orchestrator.commands"  # entry-point group: installed packages add commands (a Command each)
 
 
-def commands() -> list[Command]:
+def commands(only: str | None = None) -> list[Command]:
+    """Every command, or only the built-in one named `only` (a plain `orchestrator run` then
+    skips the entry-point scan, whose importlib.metadata alone costs tens of ms at start)."""
     import importlib
-    from importlib.metadata import entry_points
 
     from .command import Command
 
-    builtin = [importlib.import_module(f".{name.replace('-', '_')}", __name__).COMMAND for name in COMMANDS]
+    names = [only] if only in COMMANDS else COMMANDS
+    builtin = [importlib.import_module(f".{name.replace('-', '_')}", __name__).COMMAND for name in names]
+    if only in COMMANDS:
+        return builtin
+    from importlib.metadata import entry_points
+
     plugins = [point.load() for point in entry_points(group=PLUGINS) if point.name not in COMMANDS]
     return builtin + [command for command in plugins if isinstance(command, Command)]
 
 
-def parser() -> argparse.ArgumentParser:
+def _command_named(argv: list[str]) -> str | None:
+    """The command word of argv, when it comes first (options before it need the whole parser)."""
+    return argv[0] if argv and argv[0] in COMMANDS else None
+
+
+def parser(only: str | None = None) -> argparse.ArgumentParser:
     import argparse
 
     top = argparse.ArgumentParser(prog="orchestrator", description="FMI 2.0 co-simulation: run, sweep, export.")
     sub = top.add_subparsers(dest="command", required=True)
-    for command in commands():
+    for command in commands(only):
         p = sub.add_parser(command.name, help=command.help, description=command.help)
         command.add_arguments(p)
         p.set_defaults(main=command.main)
@@ -56,7 +67,8 @@ def main(argv: list[str] | None = None) -> int:
         from ..signals import check_stop, stop_signals_raise
 
         stop_signals_raise()
-        args = parser().parse_args(argv)
+        argv = sys.argv[1:] if argv is None else list(argv)
+        args = parser(_command_named(argv)).parse_args(argv)
         code = int(args.main(args) or 0)
         check_stop()  # a Ctrl-C that Python swallowed on the way still ends the command as one
         return code
