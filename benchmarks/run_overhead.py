@@ -52,7 +52,10 @@ def one_step_scenario(tree: Path) -> Path:
 
 
 def command_env(tree: Path) -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": str(tree)}
+    """As a user's shell runs it: bytecode caching on (some sandboxes export PYTHONDONTWRITEBYTECODE,
+    which makes every run compile the tree's ~100 modules from source: ~0.2 s of the fixed cost)."""
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
+    return {**env, "PYTHONPATH": str(tree)}
 
 
 def best_wall(command: list[str], cwd: Path, env: dict[str, str], repeats: int) -> float:
