@@ -20,7 +20,7 @@ from pathlib import Path
 from ..errors import BuildError, UserError
 
 BUILD_OPTIONS = ("--handle-state", "--serialize-state", "--no-external-tool")
-RECIPE = "5"  # change when the archive normalisation changes: every FMU becomes stale
+RECIPE = "6"  # change when the archive normalisation changes: every FMU becomes stale
 REQUIREMENTS = "requirements.txt"
 # pythonfmu's binary finds the slave class with this pattern (PySlaveInstance.cpp, findClassName)
 SLAVE_DECLARATION = re.compile(r"^class (\w+)\(\s*Fmi2Slave\s*\)\s*:", re.MULTILINE)
@@ -45,7 +45,8 @@ class Block:
     def guid(self) -> str:
         """A hash of everything that decides the FMU's bytes."""
         pythonfmu = importlib.metadata.version("pythonfmu")  # not imported: `run` only checks a stamp
-        digest = hashlib.sha256(f"{RECIPE}\0{pythonfmu}\0{' '.join(BUILD_OPTIONS)}\0".encode())
+        bytecode = sys.implementation.cache_tag  # the FMU carries this Python's compiled bytecode
+        digest = hashlib.sha256(f"{RECIPE}\0{pythonfmu}\0{bytecode}\0{' '.join(BUILD_OPTIONS)}\0".encode())
         for path in (self.script, *self.bundled):
             digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
         return str(uuid.UUID(bytes=digest.digest()[:16]))

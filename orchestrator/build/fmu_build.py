@@ -20,6 +20,7 @@ from pathlib import Path
 from ..errors import BuildError, UserError
 from ..files import atomic_write
 from .blocks import BUILD_OPTIONS, Block, find_blocks
+from .bytecode import pyc_bytes, pyc_entry
 from .model_description import declare_bounds, declare_dependencies, declare_units
 
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold
@@ -58,22 +59,25 @@ def _run_pythonfmu(block: Block, dest: Path) -> Path:
 
 
 def _normalise(raw: Path, target, block: Block) -> None:
-    """Rewrite pythonfmu's archive: our GUID, no timestamp, declared dependencies, sorted entries,
-    fixed dates and modes, units from the descriptions."""
-    with zipfile.ZipFile(raw) as source, zipfile.ZipFile(target, "w") as out:
-        for name in sorted(source.namelist()):
-            data = source.read(name)
-            if name == "modelDescription.xml":
-                data, found = GUID_ATTRIBUTE.subn(f'guid="{block.guid}"'.encode(), data, count=1)
-                data = DATE_ATTRIBUTE.sub(b"", data, count=1)
-                if block.feedthrough is not None:
-                    data = declare_dependencies(data, block)
-                data = declare_bounds(declare_units(data), block)
-                if not found:
-                    raise BuildError(f"{raw.name}: modelDescription.xml has no guid attribute")
+    """Rewrite pythonfmu's archive: our GUID, no timestamp, declared dependencies, compiled
+    bytecode of its Python files, sorted entries, fixed dates and modes, units from the descriptions."""
+    with zipfile.ZipFile(raw) as source:
+        entries = {name: source.read(name) for name in source.namelist()}
+    xml, found = GUID_ATTRIBUTE.subn(f'guid="{block.guid}"'.encode(), entries["modelDescription.xml"], count=1)
+    if not found:
+        raise BuildError(f"{raw.name}: modelDescription.xml has no guid attribute")
+    xml = DATE_ATTRIBUTE.sub(b"", xml, count=1)
+    if block.feedthrough is not None:
+        xml = declare_dependencies(xml, block)
+    entries["modelDescription.xml"] = declare_bounds(declare_units(xml), block)
+    for name, data in list(entries.items()):
+        if name.startswith("resources/") and (cached := pyc_entry(name)):
+            entries[cached] = pyc_bytes(name, data)
+    with zipfile.ZipFile(target, "w") as out:
+        for name in sorted(entries):
             info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
             info.create_system, info.external_attr = 3, 0o644 << 16  # unix, rw-r--r--
-            out.writestr(info, data, compress_type=zipfile.ZIP_DEFLATED, compresslevel=9)
+            out.writestr(info, entries[name], compress_type=zipfile.ZIP_DEFLATED, compresslevel=9)
 
 
 def build_block(block: Block, out_dir: Path, force: bool = False) -> BuildOutcome:
