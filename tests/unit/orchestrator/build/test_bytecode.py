@@ -36,7 +36,8 @@ def test_every_bundled_python_file_has_a_matching_checked_pyc(built_fmus):
                 assert pyc[:4] == importlib.util.MAGIC_NUMBER, entry
                 assert int.from_bytes(pyc[4:8], "little") == 0b11, entry  # hash-based, checked
                 assert pyc[8:16] == importlib.util.source_hash(source), entry
-                assert marshal.loads(pyc[16:]).co_code == compile(source, entry, "exec", dont_inherit=True).co_code, entry
+                expected = compile(source, entry, "exec", dont_inherit=True)  # not this module's __future__
+                assert marshal.loads(pyc[16:]).co_code == expected.co_code, entry
 
 
 def _compiled_on_import(folder, module: str) -> list[str]:
