@@ -30,6 +30,7 @@ FIG2 = "scenarios/fig2_sine_2hz.toml"
 FRESH_BEFORE = """import time; t = time.perf_counter()
 from orchestrator.build import ensure_fresh; from orchestrator.scenario import fmu_paths
 ensure_fresh(fmu_paths({scenario!r})); print(time.perf_counter() - t)"""
+FLOOR = "import numpy, fmpy.fmi2"  # interpreter start and the imports no FMI run in Python avoids
 FRESH_AFTER = """import time; t = time.perf_counter()
 from antiresonance.fmu_library import library; lib = library(); lib.fmu("Sine"); lib.fmu("Swimmer")
 print(time.perf_counter() - t)"""
@@ -93,6 +94,9 @@ def main() -> None:
     print(f"  {'':28}{'before':>10}{'after':>10}{'ratio':>8}")
     print(f"  {'process start to exit':28}{before[0]:9.3f}s{after[0]:9.3f}s{after[0] / before[0]:8.2f}")
     print(f"  {'deciding the FMUs are fresh':28}{before[1]:9.3f}s{after[1]:9.3f}s{after[1] / before[1]:8.2f}")
+    floor = best_wall([sys.executable, "-c", FLOOR], ROOT, command_env(ROOT), args.repeats)
+    print(f"  floor: `python -c '{FLOOR}'` {floor:.3f}s (what any fmpy-based tool pays before its first "
+          f"step here); run above it: before {before[0] - floor:.3f}s, after {after[0] - floor:.3f}s")
 
 
 if __name__ == "__main__":
