@@ -50,6 +50,8 @@ def main(args) -> int:
         finally:
             progress.close()
         metadata.simulation_s = time.perf_counter() - run_started
+        if not interrupted:
+            metadata.estimate(result)
         files = _write_files(result, scenario, out, formats, args.no_plot or bool(interrupted))
         wrote = ", ".join(str(f) for f in files[:len(formats)])  # the data files; the plot goes unmentioned
         late = Interrupted(f"interrupted while writing the results; all {len(result)} rows are in {wrote}")
@@ -90,18 +92,35 @@ class _Metadata:
 
     def __init__(self, scenario, out: Path, started: str, clock: float):
         self.scenario, self.out, self.started, self.clock = scenario, out, started, clock
-        self.simulation_s = None
+        self.simulation_s = self.estimate_s = self.method = self.order = None
+
+    def estimate(self, result) -> None:
+        """The error estimate of a fixed-step run: a companion run at twice the step (a
+        controlled run brings its own); the seconds it took."""
+        from ..master import run
+        from ..master.richardson import fixed_step_estimate
+        from ..master.run import order_of
+
+        self.order = order_of(self.scenario)
+        if self.scenario.experiment.tolerance is not None:
+            self.method = "richardson: the controlled run (halves) against its whole steps"
+            return
+        started = time.perf_counter()
+        result.error_estimate = fixed_step_estimate(result, self.scenario, run, self.order)
+        self.estimate_s = time.perf_counter() - started
+        self.method = "richardson: this run against one at twice the step" if result.error_estimate else None
 
     def write(self, stop, result, files: list[Path]) -> None:
         from ..results.run_files import column_info
-        from ..results.run_metadata import outcome_of, run_metadata, write_run_metadata
+        from ..results.run_metadata import numerics_of, outcome_of, run_metadata, write_run_metadata
 
         document = run_metadata(
             self.scenario, outcome=outcome_of(stop), started=self.started,
             wall_time_s=time.perf_counter() - self.clock, simulation_s=self.simulation_s,
             rows=0 if result is None else len(result), files=[f.name for f in files],
             columns=column_info(self.scenario, result.columns if result is not None else
-                                ["time", *self.scenario.recorded_variables()]))
+                                ["time", *self.scenario.recorded_variables()]),
+            numerics=None if result is None else numerics_of(result, self.method, self.order, self.estimate_s))
         try:
             write_run_metadata(self.out / METADATA, document)
         except OSError as exc:

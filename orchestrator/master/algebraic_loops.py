@@ -47,7 +47,7 @@ class LoopSolver:
         self.slots = np.array(sorted({exchange.index[f"{c.source}.{c.output}"] for c in loop.connections}))
         self.states = [None] * len(stages)
         self.stepping: tuple[float, float] | None = None  # (t, h) of the step being iterated
-        self.passes = 0
+        self.passes = self.total_passes = 0  # of the solve going on, and of the whole run
         self.time = 0.0  # the start of the step (or of the run) being solved, for the stop message
         self.newton_iterations = 0  # of the last solve (tests check which method worked)
 
@@ -60,6 +60,7 @@ class LoopSolver:
             for (instance, *_), state in zip(self.stages, self.states):
                 instance.set_state(state)
         self.passes += 1
+        self.total_passes += 1
         for instance, feed, _, _ in self.stages:
             if feed is not None:
                 self._check(instance, feed, "fmi2SetReal")

@@ -13,7 +13,8 @@ Only instances whose inputs are all Real from Real outputs, and that are not in 
 are extrapolated; the others are fed as before.
 
 With order 2 the first step (one sample only, a hold) would cost the order: it is redone once
-from the saved FMU states with every input interpolated through the outputs it gave.
+from the saved FMU states with every input interpolated through the outputs it gave (so is every
+try of it under step-size control, and the first of its halves).
 """
 
 from __future__ import annotations
@@ -133,13 +134,11 @@ class Extrapolating:
 
     def __init__(self, policy, history: History, instances: list[FmuInstance] | None):
         self.policy, self.history, self.corrected = policy, history, instances
-        self.first = True
 
     def step(self, t: float, h: float) -> Failure | None:
         self.history.push(t, h)
-        if not self.first or self.corrected is None:
+        if len(self.history.times) > 1 or self.corrected is None:  # a first step (or a retry of one) is corrected
             return self.policy.step(t, h)
-        self.first = False
         states = [instance.get_state() for instance in self.corrected]
         try:
             failure = self.policy.step(t, h)

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from contextlib import ExitStack
-
-import numpy as np
 
 from ..errors import Interrupted
 from ..fmi import FmuInstance, Status
@@ -15,14 +14,15 @@ from ..results import EndedBy, Result
 from ..signals import stop_signals_as_flag
 from . import stops
 from .algebraic_loops import LoopCallFailed, LoopNotConverged, loop_solvers, with_loops
-from .controlled import Steps, controlled_loop
+from .controlled import Steps, controlled_loop, replay_loop
 from .drive import Drive, Driven, DriveWriters, checked
 from .exchange import Exchange
 from .extrapolation import Extrapolating, History, extrapolated
 from .loop import time_loop
 from .policies import POLICIES
 from .recorder import Recorder
-from .step_control import RecordGrid
+from .richardson import with_companion
+from .step_control import RecordGrid, coupling_order
 
 
 def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = None) -> Result:
@@ -31,8 +31,25 @@ def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = 
     last row at that time and `ended_by` set. Raises FmiError if an FMU cannot be instantiated or
     initialized, Interrupted on Ctrl-C before the loop. `progress`, if given, has `start(n_steps)`
     and is called with the number of steps done every so often. `drives` sets free inputs from
-    functions of time (see master.drive)."""
+    functions of time (see master.drive). Under step-size control the rows are those of the
+    controlled run's steps in quarters, with their `error_estimate` (master.richardson)."""
     drives = checked(scenario, drives)
+    result, steps = _run(scenario, progress, drives)
+    if steps is None:
+        return result
+    return with_companion(result, steps.sequence, lambda sequence: _run(scenario, None, drives, sequence)[0],
+                          order_of(scenario))
+
+
+def order_of(scenario: Scenario) -> int:
+    """The global order p of the scenario's coupling (step_control.coupling_order)."""
+    fed = {c.target for c in scenario.connections}
+    return coupling_order(scenario.experiment.extrapolation,
+                          [scenario.components[name].model.can_interpolate_inputs for name in fed])
+
+
+def _run(scenario: Scenario, progress, drives: dict, replay=None) -> tuple[Result, Steps | None]:
+    """The run (or, given `replay`, the steps (t, h, on_grid) taken as they are) and its Steps."""
     exp = scenario.experiment
     recorded = scenario.recorded_variables()
     names = list(scenario.components)
@@ -60,12 +77,20 @@ def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = 
         policy, history = _policy(exp, with_loops(stages, solvers), stages, solvers, exchange, scenario.connections)
         policy = Driven(policy, writers) if drives else policy
         recorder, row_step, stopped, steps = _march(scenario, policy, history, exchange, instances, solvers,
-                                                    interrupted, progress)
+                                                    interrupted, progress, replay)
         ended_by = stopped if isinstance(stopped, EndedBy) else None
         result = recorder.result(exchange, recorded, exp.start, row_step, None if ended_by else stopped)
         result.ended_by = ended_by
-        result.steps = steps.as_dict() if steps is not None else None
-        return result
+        result.steps = steps.as_dict() if steps is not None else _fixed_steps(exp, result)
+        result.loop_iterations = {str(solver.loop): solver.total_passes for solver in solvers}
+        return result, steps
+
+
+def _fixed_steps(exp, result: Result) -> dict:
+    """What a fixed-step run did: the steps up to its end (stop, stop or FMU's end), all of one length."""
+    end = result.ended_by.time if result.ended_by else getattr(result.stopped, "time", None)
+    taken = exp.n_steps if end is None else math.floor((end - exp.start) / exp.step + 1e-9)
+    return {"accepted": taken, "rejected": 0, "smallest": exp.step, "largest": exp.step}
 
 
 def _stop_if(interrupted: list, when: str) -> None:
@@ -74,9 +99,9 @@ def _stop_if(interrupted: list, when: str) -> None:
 
 
 def _march(scenario: Scenario, policy, history, exchange: Exchange, instances: dict, solvers: list, interrupted,
-           progress):
-    """The time loop, fixed or controlled: (recorder, time between rows (of `every` steps when
-    fixed), the stop or None, the controller's Steps or None)."""
+           progress, replay):
+    """The time loop, fixed, controlled or replayed: (recorder, time between rows (of `every`
+    steps when fixed), the stop or None, the controller's Steps or None)."""
     exp = scenario.experiment
     if exp.tolerance is None:
         every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
@@ -92,12 +117,13 @@ def _march(scenario: Scenario, policy, history, exchange: Exchange, instances: d
         recorder, steps = Recorder(exchange, rows, 1), Steps()
         if progress is not None:
             progress.start(rows)  # counted in record rows: the number of steps is not known before
-        slots = np.array(sorted({exchange.index[f"{c.source}.{c.output}"] for c in scenario.connections
-                                 if f"{c.source}.{c.output}" in exchange.index}), dtype=int)
 
         def march():
+            if replay is not None:
+                return replay_loop(policy, exchange, recorder, RecordGrid(exp.start, exp.stop, row_step), replay,
+                                   interrupted)
             return controlled_loop(policy, exchange, recorder, exp, row_step, list(instances.values()), history,
-                                   slots, interrupted, steps, progress)
+                                   order_of(scenario), interrupted, steps, progress)
     try:
         stopped = march()
     except LoopNotConverged as stop:

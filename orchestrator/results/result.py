@@ -35,6 +35,8 @@ class Result:
     strings: dict[str, list[str]] = field(default_factory=dict)  # the values of String columns
     ended_by: EndedBy | None = None  # a normal end before the stop time, asked for by an FMU
     steps: dict | None = None  # under step-size control: accepted, rejected, smallest, largest
+    loop_iterations: dict[str, int] = field(default_factory=dict)  # per algebraic loop: its passes in the run
+    error_estimate: dict[str, float | None] | None = None  # per Real column: estimated largest global error
 
     def __getitem__(self, column: str) -> np.ndarray:
         if column in self.strings:

@@ -13,6 +13,10 @@
                an FMU could not be instantiated or initialized)
   rows, files  how many rows were recorded, and which result files hold them
   columns      per column: name, FMI type, unit, description
+  numerics     steps (accepted, rejected, smallest, largest), loop_iterations (passes per
+               algebraic loop), error_estimate (per recorded Real variable: estimated largest
+               absolute global error over the run, null where none could be made), how it was
+               estimated (error_method, order p) and the seconds the estimate took (docs/accuracy.md)
 """
 
 from __future__ import annotations
@@ -48,7 +52,8 @@ def outcome_of(stop: BaseException | None) -> dict[str, Any]:
 
 
 def run_metadata(scenario: Scenario, *, outcome: dict[str, Any], started: str, wall_time_s: float,
-                 simulation_s: float | None, rows: int, files: list[str], columns: list[dict]) -> dict:
+                 simulation_s: float | None, rows: int, files: list[str], columns: list[dict],
+                 numerics: dict | None = None) -> dict:
     exp = scenario.experiment
     return {
         "format": FORMAT,
@@ -70,7 +75,15 @@ def run_metadata(scenario: Scenario, *, outcome: dict[str, Any], started: str, w
         "rows": rows,
         "files": files,
         "columns": columns,
+        "numerics": numerics,
     }
+
+
+def numerics_of(result, method: str | None, order: int, estimate_s: float | None) -> dict:
+    """The numerics section of a run's Result (None fields where the run recorded none)."""
+    return {"steps": result.steps, "loop_iterations": dict(result.loop_iterations),
+            "error_estimate": result.error_estimate, "error_method": method, "order": order,
+            "error_estimate_s": None if estimate_s is None else round(estimate_s, 6)}
 
 
 def fmu_digests(scenario: Scenario) -> dict[str, dict[str, str]]:

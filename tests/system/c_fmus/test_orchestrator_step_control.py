@@ -23,29 +23,48 @@ def coupled(c_fmus, name: str = "LinearSystem") -> dict:
             "q": (c_fmus[name], {"a": -2.0, "b": -1.0, "x_start": 0.0})}
 
 
-def true_error(result) -> float:
+def true_errors(result) -> dict[str, float]:
     exact = np.array([expm(A * t) @ X0 for t in result.time])
-    return float(np.max(np.abs(np.column_stack([result["p.y"], result["q.y"]]) - exact)))
+    return {name: float(np.max(np.abs(result[name] - exact[:, k]))) for k, name in enumerate(("p.y", "q.y"))}
+
+
+def true_error(result) -> float:
+    return max(true_errors(result).values())
 
 
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
-@pytest.mark.parametrize("order", [1, 2])
-def test_the_true_error_follows_the_tolerance(c_fmus, tmp_path, algorithm, order):
+@pytest.mark.parametrize("order", [0, 1, 2])
+def test_the_error_estimate_brackets_the_true_error(c_fmus, tmp_path, algorithm, order):
+    """The tolerance bounds the local error of a step: the true (global) error falls with it,
+    and the reported error_estimate is within [true / 3, 10 true] of it."""
+    found = []
     for tolerance in (1e-3, 1e-4, 1e-5):
         result = run(scenario(tmp_path, coupled(c_fmus), LINKS, stop=4.0, step=0.01, interval=0.1,
                               settings={"algorithm": algorithm, "extrapolation": order, "tolerance": tolerance}))
         assert result.stopped is None
         np.testing.assert_array_equal(result.time, np.arange(41) * 0.1)  # the grid t0 + k * interval
-        assert 0.01 * tolerance <= true_error(result) <= tolerance
-        steps = result.steps
-        assert steps["rejected"] > 0 and steps["smallest"] < 0.01 < steps["largest"] <= 0.1 + 1e-12
+        for name, true in true_errors(result).items():
+            assert result.error_estimate[name] / 10 <= true <= 3 * result.error_estimate[name]
+        assert result.steps["largest"] <= 0.1 + 1e-12
+        found.append(true_error(result))
+    assert found[0] >= found[1] >= found[2]  # equal where max_step (the record interval) binds
+
+
+def test_a_first_step_too_long_is_rolled_back_and_retried_shorter(c_fmus, tmp_path):
+    result = run(scenario(tmp_path, coupled(c_fmus), LINKS, stop=4.0, step=0.1, interval=0.1,
+                          settings={"tolerance": 1e-5}))
+    steps = result.steps
+    assert steps["rejected"] > 0 and steps["smallest"] < 0.01 < steps["largest"] <= 0.1 + 1e-12
+    for name, true in true_errors(result).items():
+        assert result.error_estimate[name] / 10 <= true <= 3 * result.error_estimate[name]
 
 
 def test_a_stop_off_the_record_grid_gets_its_own_last_row(c_fmus, tmp_path):
     result = run(scenario(tmp_path, coupled(c_fmus), LINKS, stop=1.05, step=0.01, interval=0.1,
                           settings={"extrapolation": 1, "tolerance": 1e-4}))
     np.testing.assert_allclose(result.time, [*np.arange(11) * 0.1, 1.05], rtol=0, atol=1e-15)
-    assert true_error(result) <= 1e-4
+    for name, true in true_errors(result).items():
+        assert result.error_estimate[name] / 10 <= true <= 3 * result.error_estimate[name]
 
 
 def test_fmus_that_cannot_roll_back_or_vary_the_step_are_named(c_fmus, tmp_path):
