@@ -3,6 +3,7 @@ DIR/result.csv and/or DIR/result.mat, DIR/result.png, and DIR/result.json (what 
 
 from __future__ import annotations
 
+import signal
 import time
 from contextlib import suppress
 from datetime import UTC, datetime
@@ -50,8 +51,8 @@ def main(args) -> int:
         finally:
             progress.close()
         metadata.simulation_s = time.perf_counter() - run_started
-        if not interrupted:
-            metadata.estimate(result)
+        if not interrupted and metadata.estimate(result):
+            interrupted.append(signal.SIGINT)  # during the estimate's own run, whose flag it was
         files = _write_files(result, scenario, out, formats, args.no_plot or bool(interrupted))
         wrote = ", ".join(str(f) for f in files[:len(formats)])  # the data files; the plot goes unmentioned
         late = Interrupted(f"interrupted while writing the results; all {len(result)} rows are in {wrote}")
@@ -94,21 +95,22 @@ class _Metadata:
         self.scenario, self.out, self.started, self.clock = scenario, out, started, clock
         self.simulation_s = self.estimate_s = self.method = self.order = None
 
-    def estimate(self, result) -> None:
+    def estimate(self, result) -> bool:
         """The error estimate of a fixed-step run: a companion run at twice the step (a
-        controlled run brings its own); the seconds it took."""
+        controlled run brings its own), and the seconds it took; True if Ctrl-C stopped it."""
         from ..master import run
         from ..master.richardson import fixed_step_estimate
         from ..master.run import order_of
 
         self.order = order_of(self.scenario)
         if self.scenario.experiment.tolerance is not None:
-            self.method = "richardson: the controlled run (halves) against its whole steps"
-            return
+            self.method = "richardson: the controlled run's steps in quarters against its halves, doubled"
+            return False
         started = time.perf_counter()
-        result.error_estimate = fixed_step_estimate(result, self.scenario, run, self.order)
+        result.error_estimate, stopped = fixed_step_estimate(result, self.scenario, run, self.order)
         self.estimate_s = time.perf_counter() - started
         self.method = "richardson: this run against one at twice the step" if result.error_estimate else None
+        return stopped
 
     def write(self, stop, result, files: list[Path]) -> None:
         from ..results.run_files import column_info

@@ -35,6 +35,10 @@ def richardson_estimate(result: Result, companion: Result, order: int, rows: sli
     return found
 
 
+def interrupted(result: Result) -> bool:
+    return getattr(result.stopped, "status", None) == "interrupted"
+
+
 def _real_columns(result: Result) -> list[str]:
     return [c for c in result.columns[1:] if result.column_type(c) == "Real" and c not in result.strings]
 
@@ -55,8 +59,9 @@ def with_companion(result: Result, sequence, replay, order: int) -> Result:
     if result.stopped is not None or result.ended_by is not None:
         return result
     quarters = replay(refined(sequence, 4))
-    if quarters.stopped is not None:
+    if quarters.stopped is not None:  # Ctrl-C in the second pass is the run's (its flag was the pass's)
         result.error_estimate = dict.fromkeys(_real_columns(result))
+        result.stopped = quarters.stopped if interrupted(quarters) else None
         return result
     quarters.steps = result.steps
     quarters.loop_iterations = {loop: passes + quarters.loop_iterations.get(loop, 0)
@@ -66,19 +71,22 @@ def with_companion(result: Result, sequence, replay, order: int) -> Result:
     return quarters
 
 
-def fixed_step_estimate(result: Result, scenario, run, order: int) -> dict | None:
+def fixed_step_estimate(result: Result, scenario, run, order: int) -> tuple[dict | None, bool]:
     """The error_estimate of a completed fixed-step run of `scenario` (step h, a row every `every`
     steps) from `run` of it at step 2h over the whole steps 2h that fit, a row every `every` of
-    them, or every `every` / 2 when that is whole. None when no step of 2h fits."""
+    them, or every `every` / 2 when that is whole (None when no step of 2h fits), and whether a
+    stop signal interrupted that run."""
     exp = scenario.experiment
     every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
     pairs = exp.n_steps // 2
     if result.stopped is not None or result.ended_by is not None or pairs == 0:
-        return None
+        return None, False
     stride = 1 if every % 2 == 0 else 2  # result rows per companion row
     companion_every = every // 2 if every % 2 == 0 else every
     coarse = dataclasses.replace(
         scenario, record_interval=companion_every * 2 * exp.step,
         experiment=dataclasses.replace(exp, step=2 * exp.step, stop=exp.start + pairs * 2 * exp.step))
     count = pairs // companion_every + 1
-    return richardson_estimate(result, run(coarse), order, slice(0, (count - 1) * stride + 1, stride))
+    companion = run(coarse)
+    return richardson_estimate(result, companion, order, slice(0, (count - 1) * stride + 1, stride)), \
+        interrupted(companion)

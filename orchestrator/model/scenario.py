@@ -60,7 +60,7 @@ class Experiment:
     loop_tolerance: float = 1e-10  # an algebraic loop is solved when max|residual| <= this * max(1, max|x|)
     max_iterations: int = 50  # per algebraic loop and solve, fixed-point and Newton iterations together
     extrapolation: int = 0  # order of the input polynomial over a step: 0 hold, 1 linear, 2 quadratic
-    tolerance: float | None = None  # step-size control (relative, on the exchanged signals); None: fixed step
+    tolerance: float | None = None  # step-size control (relative local error of a step); None: fixed step
     min_step: float | None = None  # bounds of a controlled step (default step / 1e4 and the record interval)
     max_step: float | None = None
 
