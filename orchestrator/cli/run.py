@@ -67,7 +67,8 @@ def main(args) -> int:
         print(f"wrote {wrote}: {len(result)} rows up to t = {result.ended_by.time:g} s "
               f"in {metadata.simulation_s:.2f} s")
         return 0
-    print(f"wrote {wrote}: {len(result)} rows, {scenario.experiment.n_steps} steps in {metadata.simulation_s:.2f} s")
+    steps = result.steps["accepted"] if result.steps else scenario.experiment.n_steps  # a controlled run's own
+    print(f"wrote {wrote}: {len(result)} rows, {steps} steps in {metadata.simulation_s:.2f} s")
     return 0
 
 
