@@ -24,6 +24,7 @@ def cut(name: str, stop: float, **experiment):
     return dataclasses.replace(scenario, record=SIGNALS, record_interval=0.01)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "stop", "algorithm"), [("fig2_sine_2hz", 1.5, "gauss-seidel"),
                                                          ("fig2_sine_2hz", 1.5, "jacobi"),
                                                          ("rio_negative_lag", 2.0, "gauss-seidel")])
