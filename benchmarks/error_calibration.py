@@ -5,6 +5,7 @@ estimate and the estimate <= 10 x true. Also printed: the 5e-5 reference's own e
 difference to h = 1e-4), which on the RIO loop over 40 s is as large as the errors measured.
 
 Run: .venv/bin/python benchmarks/error_calibration.py [--stop-fig2 S] [--stop-rio S]
+     [--scenarios fig2,rio_negative_lag]
 (the whole runs take ~15 min on a loaded 2-core machine; references are cached in build/benchmarks/)
 """
 
@@ -21,11 +22,14 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--stop-fig2", type=float, default=10.0)
     parser.add_argument("--stop-rio", type=float, default=40.0)
+    parser.add_argument("--scenarios", default="fig2,rio_negative_lag")
     args = parser.parse_args()
     print(f"{'scenario':<17} {'stop':>5} {'tol':>6} {'signal':<11} {'true':>10} {'estimate':>10} {'true/est':>8}"
           f" {'ok':>3} {'steps':>6} {'rejected':>8}")
     failures = 0
-    for name, stop in (("fig2", args.stop_fig2), ("rio_negative_lag", args.stop_rio)):
+    stops = {"fig2": args.stop_fig2, "rio_negative_lag": args.stop_rio}
+    for name in args.scenarios.split(","):
+        stop = stops[name]
         reference = fixed(name, stop, 5e-5)
         for tolerance in TOLERANCES:
             result, _, _ = timed(scenario(name, stop, tolerance=tolerance))

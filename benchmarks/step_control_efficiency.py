@@ -5,7 +5,7 @@ record interval) whose true errors are no larger, with its steps and times. Call
 step costs 3 FMU steps (whole and two halves) plus 4 of the quarters' pass; a rejected one 3.
 
 Run: .venv/bin/python benchmarks/step_control_efficiency.py [--stop-fig2 S] [--stop-rio S]
-     [--tolerances 1e-3,1e-4,1e-5]   (references cached in build/benchmarks/, see reference_runs.py)
+     [--scenarios fig2,rio_negative_lag] [--tolerances 1e-3,1e-4,1e-5] (references cached in build/benchmarks/)
 """
 
 from __future__ import annotations
@@ -29,13 +29,16 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--stop-fig2", type=float, default=10.0)
     parser.add_argument("--stop-rio", type=float, default=40.0)
+    parser.add_argument("--scenarios", default="fig2,rio_negative_lag")
     parser.add_argument("--tolerances", default="1e-3,1e-4,1e-5")
     args = parser.parse_args()
     tolerances = [float(t) for t in args.tolerances.split(",")]
     print(f"{'scenario':<17} {'tol':>6} {'steps':>6} {'rej':>5} {'FMU steps':>9} {'wall s':>7} {'cpu s':>7} "
           f"{'err vx':>9} {'err phi1':>9} | {'fixed h':>7} {'steps':>7} {'wall s':>7} {'cpu s':>7} "
           f"{'err vx':>9} {'err phi1':>9} {'cpu ratio':>9}")
-    for name, stop in (("fig2", args.stop_fig2), ("rio_negative_lag", args.stop_rio)):
+    stops = {"fig2": args.stop_fig2, "rio_negative_lag": args.stop_rio}
+    for name in args.scenarios.split(","):
+        stop = stops[name]
         reference, cache = fixed(name, stop, 5e-5), {}
         for tolerance in tolerances:
             result, wall, cpu = timed(scenario(name, stop, tolerance=tolerance))
