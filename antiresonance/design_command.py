@@ -61,27 +61,32 @@ def _check(args) -> None:
 
 
 def _response(args, scenario, out: Path):
-    """(f, H, dip feature, source text): from --response, or measured now (files kept in DIR)."""
-    from orchestrator.identify.report import read_response_csv
+    """(f, H, dip feature, goal, source text): from --response, or measured now (files kept in DIR)."""
+    from orchestrator.identify.report import read_mean_csv, read_response_csv
 
-    from .design_loop import first_dip
+    from .design_loop import fastest_goal, first_dip
 
     name = f"{args.plant}.{args.output}"
+    speed = f"{args.plant}.{args.speed}" if args.speed else None
     if args.response is not None:
         try:
             f, h = read_response_csv(args.response, name)
+            speeds = read_mean_csv(args.response, speed) if speed else None
         except (OSError, ValueError) as exc:
             raise UserError(f"--response {args.response}: {exc}") from None
-        return f, h, first_dip(f, h), f"read from {args.response}"
-    campaign = _measure(args, scenario, out, name)
+        dip = first_dip(f, h)
+        return f, h, dip, fastest_goal(dip.frequency, *(speeds or ())), f"read from {args.response}"
+    campaign = _measure(args, scenario, out, name, speed)
     f, h = campaign.response(name)
     dips = [x for x in campaign.features[name] if x.kind == "dip"]
     if not dips:
         raise UserError(f"{name}: no anti-resonance dip measured in {args.band} Hz; widen --band")
-    return f, h, dips[0], f"measured: {len(f)} sine experiments, amplitude {args.amplitude:g} (frequency_response.csv)"
+    goal = fastest_goal(dips[0].frequency, *campaign.mean(speed)) if speed else fastest_goal(dips[0].frequency)
+    return f, h, dips[0], goal, (f"measured: {len(f)} sine experiments, amplitude {args.amplitude:g} "
+                                 "(frequency_response.csv)")
 
 
-def _measure(args, scenario, out: Path, name: str):
+def _measure(args, scenario, out: Path, name: str, speed: str | None):
     from orchestrator.cli.frequency_response import placed
     from orchestrator.identify.campaign import grid, run_campaign
     from orchestrator.identify.report import (
@@ -94,7 +99,8 @@ def _measure(args, scenario, out: Path, name: str):
     )
     from orchestrator.identify.sine_runs import sine_experiment
 
-    experiment = sine_experiment(scenario, f"{args.plant}.{args.input}", [name])
+    # the speed is only averaged: the loop's frequency is then chosen for it within the entrainment band
+    experiment = sine_experiment(scenario, f"{args.plant}.{args.input}", [name], means=[speed] if speed else [])
     experiment, where = placed(experiment, args)
     with where:
         campaign = run_campaign(experiment, grid(band(args.band), args.points), args.amplitude, None, where,
@@ -125,14 +131,14 @@ def main(args) -> int:
     started = time.perf_counter()
     ports = LoopPorts(args.plant, args.input, args.output, args.speed)
     try:
-        f, h, dip, source = _response(args, scenario, out)
-        design, runs, tried = aimed_design(f, h, dip.frequency, args.peak_torque, scenario, ports, out, args.stop,
-                                           source)
+        f, h, dip, goal, source = _response(args, scenario, out)
+        design, runs, tried = aimed_design(f, h, goal, args.peak_torque, scenario, ports, out, args.stop, source)
     except DesignError as exc:
         raise UserError(str(exc)) from None
-    report = atomic_write(out / "design.md", design_report(design, dip.frequency, dip, runs, ports, source, tried))
+    report = atomic_write(out / "design.md", design_report(design, goal, dip, runs, ports, source, tried))
     achieved = runs["closed_loop"].frequency_hz
-    print(f"anti-resonance {dip.frequency:.6g} Hz; aimed at {design.predicted_hz:.6g} Hz; achieved "
+    print(f"anti-resonance {dip.frequency:.6g} Hz; aimed for {goal.frequency:.6g} Hz (harmonic balance at "
+          f"{design.predicted_hz:.6g} Hz); achieved "
           f"{achieved:.6g} Hz ({100 * (achieved / dip.frequency - 1):+.2f} %) after {len(tried)} tries; without W "
           f"{runs['unfiltered_loop'].frequency_hz:.6g} Hz; wrote {report} in {time.perf_counter() - started:.1f} s")
     return 0

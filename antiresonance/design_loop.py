@@ -20,7 +20,9 @@ from .closed_loop import LoopPorts, closed_loop_toml
 from .cpg_design import DesignError, RioDesign, design_rio
 
 SETTLE_SHARE = 0.25  # the last quarter of a closed-loop run is its steady part
-REAIM_TOLERANCE = 0.01  # relative miss of the co-simulated loop that triggers another aim
+ENTRAINMENT_BAND = 0.05  # "entrains at the anti-resonance": within 5 % of it (the paper's sense)
+GOAL_MARGIN = 0.003  # the frequency aimed for stays this far inside that band: room for the landing miss
+REAIM_TOLERANCE = 0.001  # relative miss of the co-simulated loop that triggers another aim
 REAIM_STEPS = 3  # at most, each one closed-loop run
 
 
@@ -36,6 +38,40 @@ def first_dip(f: np.ndarray, h: np.ndarray, noise: float = 1e-3) -> Feature:
     if not dips:
         raise DesignError(f"the measured response has no anti-resonance dip in [{f[0]:.4g}, {f[-1]:.4g}] Hz")
     return dips[0]
+
+
+@dataclass(frozen=True)
+class Goal:
+    """The closed-loop frequency to land on: inside the entrainment band, the fastest one measured."""
+
+    frequency: float  # Hz
+    antiresonance: float  # Hz
+    speed_peak: float | None = None  # Hz, where the measured mean speed peaks (None: no speed measured)
+
+    @property
+    def why(self) -> str:
+        if self.speed_peak is None:
+            return "the anti-resonance itself (no speed measured)"
+        where = "inside" if self.frequency == self.speed_peak else "outside"
+        return (f"the measured speed peaks at {self.speed_peak:.4g} Hz, {where} the band "
+                f"[{1 - ENTRAINMENT_BAND:g}, {1 + ENTRAINMENT_BAND:g}] x anti-resonance: the fastest frequency of "
+                f"the band (with the torque bound fixed, frequency is what is left to choose), {GOAL_MARGIN:.1%} "
+                "inside its edge for the landing miss")
+
+
+def fastest_goal(antiresonance: float, f: np.ndarray | None = None, speed: np.ndarray | None = None) -> Goal:
+    """The frequency within the entrainment band where the mean speed measured in the sine
+    experiments (same torque fundamental as the loop's) is highest: the parabola's vertex through
+    the fastest sample and its neighbours, or the band's edge nearest it (speed taken as unimodal)."""
+    if f is None or speed is None or len(f) < 3:
+        return Goal(antiresonance, antiresonance)
+    order = np.argsort(f)
+    f, v = np.asarray(f, float)[order], np.abs(np.asarray(speed, float)[order])
+    i = int(np.clip(np.argmax(v), 1, len(f) - 2))
+    a, b, _ = np.polyfit(f[i - 1 : i + 2] - f[i], v[i - 1 : i + 2], 2)
+    peak = float(f[i] - b / (2 * a)) if a < 0 else float(f[int(np.argmax(v))])
+    lo, hi = (antiresonance * (1 + s * (ENTRAINMENT_BAND - GOAL_MARGIN)) for s in (-1, 1))
+    return Goal(min(max(peak, lo), hi), antiresonance, peak)
 
 
 def design_for(f: np.ndarray, h: np.ndarray, dip: Feature | float, peak_torque: float) -> RioDesign:
@@ -87,18 +123,19 @@ def _next_aim(tried: list[tuple[float, float]], target: float, band: tuple[float
     return min(max(aim, lo + 0.01 * (hi - lo)), hi - 0.01 * (hi - lo))
 
 
-def aimed_design(f, h, target: float, peak_torque: float, scenario: Scenario, ports: LoopPorts, out: Path,
+def aimed_design(f, h, goal: Goal, peak_torque: float, scenario: Scenario, ports: LoopPorts, out: Path,
                  stop: float, source: str) -> tuple[RioDesign, dict[str, LoopRun], list[tuple[float, float]]]:
-    """Design for `target`, co-simulate, and while the loop misses it by more than REAIM_TOLERANCE
-    (what harmonic balance neglects: the torque's harmonics, the RIO's finite gain, a speed that
-    changes P), aim again; then the same RIO without W. Returns the design, the runs, the
-    (aim, achieved) pairs tried."""
+    """Design for the goal's frequency, co-simulate, and while the loop misses it by more than
+    REAIM_TOLERANCE (what harmonic balance neglects: the torque's harmonics, the RIO's finite gain,
+    a speed that changes P), aim again; then the same RIO without W. Returns the design, the runs,
+    the (aim, achieved) pairs tried."""
     tried: list[tuple[float, float]] = []
     runs: dict[float, tuple[RioDesign, LoopRun]] = {}
+    target, dip = goal.frequency, goal.antiresonance
     aim = target
     for _ in range(1 + REAIM_STEPS):
         design = design_for(f, h, aim, peak_torque)
-        path, text = write_loop(design, scenario, ports, out, stop, source, True, target)
+        path, text = write_loop(design, scenario, ports, out, stop, source, True, dip)
         runs[aim] = (design, run_loop(text, path, ports))
         tried.append((aim, runs[aim][1].frequency_hz))
         if abs(tried[-1][1] / target - 1) <= REAIM_TOLERANCE:
@@ -106,30 +143,32 @@ def aimed_design(f, h, target: float, peak_torque: float, scenario: Scenario, po
         aim = _next_aim(tried, target, (float(f[0]), float(f[-1])))
     best = min(tried, key=lambda pair: abs(pair[1] - target))[0]
     design, filtered = runs[best]
-    write_loop(design, scenario, ports, out, stop, source, True, target)  # the closest one is the file kept
-    path, text = write_loop(design, scenario, ports, out, stop, source, False, target)
+    write_loop(design, scenario, ports, out, stop, source, True, dip)  # the closest one is the file kept
+    path, text = write_loop(design, scenario, ports, out, stop, source, False, dip)
     return design, {"closed_loop": filtered, "unfiltered_loop": run_loop(text, path, ports)}, tried
 
 
-def design_report(design: RioDesign, target: float, dip: Feature | None, loops: dict[str, LoopRun],
+def design_report(design: RioDesign, goal: Goal, dip: Feature | None, loops: dict[str, LoopRun],
                   ports: LoopPorts, source: str, tried: list[tuple[float, float]]) -> str:
     filtered, direct = loops["closed_loop"], loops["unfiltered_loop"]
+    target = goal.antiresonance
     error = filtered.frequency_hz / target - 1
     located = f" +- {dip.uncertainty:.2g} Hz" if dip is not None else ""
     lines = [f"# RIO + lag design for {ports.plant}.{ports.input} -> {ports.plant}.{ports.output}", "",
              f"Response: {source}.", "",
              "| quantity | value |", "| --- | --- |",
              f"| measured first anti-resonance | {target:.6g} Hz{located} |",
+             f"| closed-loop frequency aimed for | {goal.frequency:.6g} Hz: {goal.why} |",
              f"| predicted closed-loop frequency (harmonic balance, measured P) | {design.predicted_hz:.6g} Hz |",
              f"| achieved closed-loop frequency (closed_loop.toml) | {filtered.frequency_hz:.6g} Hz "
              f"({100 * error:+.2f} % from the anti-resonance) |",
              f"| same RIO without W (unfiltered_loop.toml) | {direct.frequency_hz:.6g} Hz |"]
     if filtered.speed is not None:
-        lines += [f"| mean speed with W | {filtered.speed:.4g} |", f"| mean speed without W | {direct.speed:.4g} |"]
+        lines += [f"| mean speed with W | {filtered.speed:.6g} |", f"| mean speed without W | {direct.speed:.6g} |"]
     lines += [f"| {ports.output} amplitude with / without W | {filtered.amplitude:.4g} / {direct.amplitude:.4g} |",
               "", "## Aims tried", "",
-              "Harmonic balance is aimed at the anti-resonance first; when the co-simulated loop misses it by "
-              f"more than {100 * REAIM_TOLERANCE:g} %, the aim is moved (secant) and the loop run again; the "
+              "Harmonic balance is aimed at the frequency aimed for first; when the co-simulated loop misses it "
+              f"by more than {100 * REAIM_TOLERANCE:g} %, the aim is moved (secant) and the loop run again; the "
               "closest is kept.", "", "| aim (Hz) | achieved (Hz) |", "| --- | --- |"]
     lines += [f"| {aim:.6g} | {achieved:.6g} |" for aim, achieved in tried]
     lines += ["", "## Parameters", ""]
@@ -137,6 +176,6 @@ def design_report(design: RioDesign, target: float, dip: Feature | None, loops: 
     if design.other_crossings_hz:
         others = ", ".join(f"{f:.4g}" for f in design.other_crossings_hz)
         lines += ["", f"The phases balance also at {others} Hz: loops the RIO could settle on instead."]
-    verdict = "entrains at" if abs(error) <= 0.05 else "does NOT entrain at"
+    verdict = "entrains at" if abs(error) <= ENTRAINMENT_BAND else "does NOT entrain at"
     lines += ["", f"The designed loop {verdict} the anti-resonance (within 5 %).", ""]
     return "\n".join(lines)

@@ -34,6 +34,11 @@ class Campaign:
         f = np.array(sorted(self.points if frequencies is None else frequencies))
         return f, np.array([self.points[x].outputs[name].response for x in f.tolist()])
 
+    def mean(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(f, mean of the averaged signal `name`) over the measured points, ascending."""
+        f = np.array(sorted(self.points))
+        return f, np.array([self.points[x].means[name] for x in f.tolist()])
+
     def amplitude_change(self, name: str, frequency: float) -> float:
         """|H(2nd amplitude) - H(amplitude)| / |H(amplitude)| at a grid point (nan if not measured)."""
         if frequency not in self.check or frequency not in self.points:

@@ -30,11 +30,12 @@ def _text(rows: list[list]) -> str:
 
 def write_response_csv(campaign: Campaign, path: Path) -> Path:
     """One row per measured frequency (grid and refinement, ascending): per output its gain, phase
-    (degrees, continuous along the rows), settled, distortion and the second amplitude's change."""
-    names = campaign.experiment.outputs
+    (degrees, continuous along the rows), settled, distortion and the second amplitude's change;
+    `<name>.mean` per signal only averaged."""
+    names, means = campaign.experiment.outputs, campaign.experiment.means
     f = sorted(campaign.points)
     phases = {name: unwrap_degrees([campaign.points[x].outputs[name].phase_deg for x in f]) for name in names}
-    rows = [["frequency_hz", "point", *[f"{n}.{c}" for n in names for c in PER_OUTPUT]]]
+    rows = [["frequency_hz", "point", *[f"{n}.{c}" for n in names for c in PER_OUTPUT], *[f"{n}.mean" for n in means]]]
     for i, x in enumerate(f):
         row = [x, "grid" if x in campaign.grid else "refinement"]
         for name in names:
@@ -42,7 +43,7 @@ def write_response_csv(campaign: Campaign, path: Path) -> Path:
             change = campaign.amplitude_change(name, x)
             row += [float(o.gain), float(phases[name][i]), bool(o.settled), float(o.distortion),
                     None if math.isnan(change) else float(change)]
-        rows.append(row)
+        rows.append(row + [float(campaign.points[x].means[n]) for n in means])
     return atomic_write(path, _text(rows))
 
 
@@ -55,10 +56,22 @@ def write_features_csv(campaign: Campaign, path: Path) -> Path:
     return atomic_write(path, _text(rows))
 
 
+def _rows(path: str | Path) -> list[dict]:
+    with Path(path).open(encoding="utf-8", newline="") as source:
+        return list(csv.DictReader(source))
+
+
+def read_mean_csv(path: str | Path, name: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """(f in Hz, mean of `name`) from a frequency_response.csv, None if it has no `<name>.mean` column."""
+    rows = _rows(path)
+    if not rows or f"{name}.mean" not in rows[0]:
+        return None
+    return np.array([float(r["frequency_hz"]) for r in rows]), np.array([float(r[f"{name}.mean"]) for r in rows])
+
+
 def read_response_csv(path: str | Path, output: str) -> tuple[np.ndarray, np.ndarray]:
     """(f in Hz, complex H) of `output` from a frequency_response.csv; ValueError if it has none."""
-    with Path(path).open(encoding="utf-8", newline="") as source:
-        rows = list(csv.DictReader(source))
+    rows = _rows(path)
     columns = (f"{output}.gain", f"{output}.phase_deg")
     if not rows or any(c not in rows[0] for c in ("frequency_hz", *columns)):
         raise ValueError(f"{path}: no columns frequency_hz, {', '.join(columns)}")

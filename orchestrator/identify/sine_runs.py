@@ -52,6 +52,7 @@ class SineExperiment:
     criteria: SettleCriteria = DEFAULT_CRITERIA
     ramp_periods: float = RAMP_PERIODS
     shipped_fmus: dict[str, str] | None = None  # component -> digest, for Dask workers
+    means: tuple[str, ...] = ()  # "instance.variable", only averaged (steady_state.SineResponse.means)
 
     def first_stop(self, frequency: float) -> float:
         """Ramp, then a settling stretch and the two windows (as long as the ramp each)."""
@@ -59,13 +60,14 @@ class SineExperiment:
 
 
 def sine_experiment(scenario: Scenario, input_name: str, outputs: Iterable[str],
-                    criteria: SettleCriteria = DEFAULT_CRITERIA, ramp_periods: float = RAMP_PERIODS) -> SineExperiment:
-    """Checked: the input a free Real input, every output a Real variable of the scenario."""
+                    criteria: SettleCriteria = DEFAULT_CRITERIA, ramp_periods: float = RAMP_PERIODS,
+                    means: Iterable[str] = ()) -> SineExperiment:
+    """Checked: the input a free Real input, every output (and signal averaged) a Real variable of the scenario."""
     from ..master.drive import drive_problems
 
-    outputs = tuple(outputs)
+    outputs, means = tuple(outputs), tuple(m for m in means if m not in outputs)
     problems = [f"--input {p}" for p in drive_problems(scenario, [input_name])]
-    for dotted in outputs:
+    for dotted in outputs + means:
         instance, _, name = dotted.partition(".")
         component = scenario.components.get(instance)
         var = component.model.variables.get(name) if component is not None else None
@@ -75,8 +77,8 @@ def sine_experiment(scenario: Scenario, input_name: str, outputs: Iterable[str],
         problems.append("at least one --output is needed")
     if problems:
         raise UserError(problems)
-    recording = dataclasses.replace(scenario, record=outputs, record_interval=None)
-    return SineExperiment(recording, input_name, outputs, criteria, ramp_periods)
+    recording = dataclasses.replace(scenario, record=outputs + means, record_interval=None)
+    return SineExperiment(recording, input_name, outputs, criteria, ramp_periods, means=means)
 
 
 @dataclass(frozen=True)
@@ -102,7 +104,7 @@ def _simulate(experiment: SineExperiment, amplitude: float):
         result = run(scenario, drives={experiment.input: drive})
         if result.stopped is not None:
             raise RuntimeError(str(result.stopped))
-        return result.time - start, {name: result[name] for name in experiment.outputs}
+        return result.time - start, {name: result[name] for name in experiment.outputs + experiment.means}
 
     return simulate
 
@@ -113,7 +115,7 @@ def run_point(job: PointJob) -> SineResponse | str:
     try:
         return measure_sine_response(_simulate(experiment, job.amplitude), job.frequency, experiment.outputs,
                                      input_amplitude=job.amplitude, criteria=experiment.criteria,
-                                     first_stop=experiment.first_stop(job.frequency))
+                                     first_stop=experiment.first_stop(job.frequency), means=experiment.means)
     except Exception as exc:  # the point's own failure: reported in its row, the others go on
         return f"{job.frequency:g} Hz: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
 

@@ -16,11 +16,11 @@ from __future__ import annotations
 import cmath
 import math
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from orchestrator.analysis.metrics import phasor
+from orchestrator.analysis.metrics import mean_over_periods, phasor
 
 WINDOWS = ("rect", "hann")
 Simulate = Callable[[float, float], tuple[np.ndarray, Mapping[str, np.ndarray]]]
@@ -75,6 +75,9 @@ class SineResponse:
     stop_time: float  # s, length of the run the values come from
     runs: int  # how many runs it took
     outputs: dict[str, OutputResponse]
+    # signals only averaged (e.g. a swimmer's speed), over the last window of the last run; they
+    # take no part in the settle test (a mean has no fundamental to settle)
+    means: dict[str, float] = field(default_factory=dict)
 
     @property
     def settled(self) -> bool:
@@ -150,26 +153,30 @@ def _run_lengths(first: float, criteria: SettleCriteria) -> Iterable[float]:
 
 def measure_sine_response(simulate: Simulate, frequency: float, outputs: Iterable[str] | None = None, *,
                           input_amplitude: float = 1.0, reference: str | None = None,
-                          criteria: SettleCriteria = SettleCriteria(), first_stop: float | None = None) -> SineResponse:
+                          criteria: SettleCriteria = SettleCriteria(), first_stop: float | None = None,
+                          means: Iterable[str] = ()) -> SineResponse:
     """The steady response at `frequency` (Hz) of `outputs` (default: every signal but the reference).
 
     Gains are over `input_amplitude` (the a of u = a sin(2 pi f t)), or over the fundamental of the
     recorded `reference` signal when one is named. The first run lasts `first_stop` (default
-    4 x periods periods: a transient as long as the two windows)."""
+    4 x periods periods: a transient as long as the two windows). `means` are signals whose mean
+    over the whole periods of the last window is reported (not in the settle test)."""
     if not (math.isfinite(frequency) and frequency > 0):
         raise ValueError(f"frequency must be a finite value > 0 Hz, got {frequency!r}")
     first_stop = 4 * criteria.periods / frequency if first_stop is None else first_stop
-    responses, runs, stop = {}, 0, first_stop
+    responses, runs, stop, averaged = {}, 0, first_stop, {}
+    means = list(means)
     for stop in _run_lengths(first_stop, criteria):
         t, signals = simulate(frequency, stop)
-        names = [n for n in signals if n != reference] if outputs is None else list(outputs)
+        names = [n for n in signals if n != reference and n not in means] if outputs is None else list(outputs)
         used = criteria
         if criteria.grow_windows:
             used = replace(criteria, periods=max(criteria.periods, math.floor(criteria.periods * stop / first_stop)))
         responses, runs = _responses(t, signals, names, frequency, input_amplitude, reference, used), runs + 1
+        averaged = {n: mean_over_periods(t, signals[n], frequency, used.periods / frequency) for n in means}
         if all(r.settled for r in responses.values()):
             break
-    return SineResponse(frequency, stop, runs, responses)
+    return SineResponse(frequency, stop, runs, responses, averaged)
 
 
 @dataclass(frozen=True)

@@ -9,11 +9,14 @@ import tomllib
 
 import pytest
 
+from antiresonance.closed_loop import LoopPorts
+from antiresonance.design_loop import run_loop
 from orchestrator.cli import main
 from orchestrator.loading import load_scenario
 from tests.fixtures.paths import SCENARIOS
 
 PAPER_PEAK_TORQUE = 2e-5  # N*m, 2 g with the paper's g = 1e-5
+PORTS = LoopPorts("plant", "u", "phi1", "vx")
 
 
 def plant_scenario(folder, fmu, parameters: str = "") -> str:
@@ -55,12 +58,11 @@ def test_three_link_design_entrains_at_the_anti_resonance_and_swims_faster(tmp_p
     assert achieved == pytest.approx(target, rel=0.05)
     with_w, without_w = table_value(report, "mean speed with W"), table_value(report, "mean speed without W")
     assert with_w > without_w
-    # at least the speed of the paper's own filtered loop (scenarios/rio_negative_lag.toml)
-    from orchestrator.master import run
-
-    paper = run(load_scenario(SCENARIOS / "rio_negative_lag.toml"))
-    last = paper.time >= 30.0
-    assert with_w >= 0.95 * abs(paper["plant.vx"][last].mean())
+    # at least the speed of the paper's own filtered loop (scenarios/rio_negative_lag.toml, the same
+    # torque bound 2 g), measured as design-cpg measures its loops (mean vx over the whole periods of
+    # the last quarter of the run)
+    paper = run_loop((SCENARIOS / "rio_negative_lag.toml").read_text(), SCENARIOS / "rio_negative_lag.toml", PORTS)
+    assert with_w >= paper.speed
     loop = tomllib.loads((out / "closed_loop.toml").read_text())
     assert set(loop["components"]) == {"plant", "rio", "lag"}
     assert "# T = " in (out / "closed_loop.toml").read_text()  # every value explained

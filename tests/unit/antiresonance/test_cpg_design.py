@@ -9,6 +9,7 @@ from scipy.optimize import minimize_scalar
 
 from antiresonance.blocks.chain_dynamics import ChainParameters, LinkChain
 from antiresonance.cpg_design import DesignError, design_rio, phase_balance_frequencies, predicted_frequency
+from antiresonance.design_loop import ENTRAINMENT_BAND, GOAL_MARGIN, fastest_goal
 from antiresonance.paper import harmonic_balance
 from orchestrator.identify.features import find_features, refine
 from orchestrator.identify.interpolant import ResponseInterpolant, with_feature_samples
@@ -161,3 +162,15 @@ def test_every_parameter_comes_with_a_one_line_reason():
     assert len(design.summary().splitlines()) == 6
     assert design.rio_parameters == {"f_o": design.f_o, "mu": 1.2, "g": design.g, "h": design.h}
     assert design.filter_parameters == {"k": design.k, "T": design.T}
+
+
+def test_the_loop_is_aimed_at_the_fastest_measured_frequency_within_the_entrainment_band():
+    f = np.linspace(2.0, 5.0, 13)
+    speed = -(0.08 - 0.01 * (f - 3.19) ** 2)  # a parabola: its vertex 3.19 Hz is found exactly
+    inside = fastest_goal(3.25, f, speed)
+    assert inside.frequency == pytest.approx(3.19, rel=1e-9) and inside.speed_peak == pytest.approx(3.19, rel=1e-9)
+    outside = fastest_goal(3.374, f, speed)  # 3.19 Hz is 5.5 % below: the band's nearer edge, kept a margin inside
+    assert outside.frequency == pytest.approx(3.374 * (1 - ENTRAINMENT_BAND + GOAL_MARGIN), rel=1e-12)
+    above = fastest_goal(2.9, f, speed)
+    assert above.frequency == pytest.approx(2.9 * (1 + ENTRAINMENT_BAND - GOAL_MARGIN), rel=1e-12)
+    assert fastest_goal(3.374).frequency == 3.374 and fastest_goal(3.374).speed_peak is None  # no speed measured

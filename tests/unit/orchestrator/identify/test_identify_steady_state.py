@@ -145,3 +145,16 @@ def test_a_run_too_short_for_two_windows_is_refused():
         measure_sine_response(closed_form(1.0, 0.0), 1.0, first_stop=9.0, criteria=SettleCriteria(max_time=9.0))
     with pytest.raises(ValueError, match="frequency must be"):
         measure_sine_response(closed_form(1.0, 0.0), -1.0)
+
+
+def test_an_averaged_signal_gives_its_mean_over_whole_periods_and_takes_no_part_in_settling():
+    def simulate(f, stop):
+        t = np.linspace(0.0, stop, int(stop * f * 400) + 1)
+        # a speed: mean -0.07, a ripple at 2 f (no fundamental to settle) and a decaying transient
+        return t, {"y": np.sin(HZ * f * t), "v": -0.07 + 0.02 * np.cos(2 * HZ * f * t) + 0.5 * np.exp(-t)}
+
+    got = measure_sine_response(simulate, 2.0, ["y"], means=["v"])
+    assert got.runs == 1 and set(got.outputs) == {"y"}  # y settled at once: v does not hold it back
+    # the first run is 4 x 5 periods = 10 s; the mean is over its last 5 periods, 7.5-10 s
+    assert got.means["v"] == pytest.approx(-0.07 + 0.5 * (math.exp(-7.5) - math.exp(-10.0)) / 2.5, rel=1e-6)
+    assert measure_sine_response(simulate, 2.0, ["y"]).means == {}
