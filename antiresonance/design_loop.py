@@ -53,7 +53,7 @@ class Goal:
         if self.speed_peak is None:
             return "the anti-resonance itself (no speed measured)"
         where = "inside" if self.frequency == self.speed_peak else "outside"
-        return (f"the measured speed peaks at {self.speed_peak:.4g} Hz, {where} the band "
+        return (f"the measured speed is highest at {self.speed_peak:.4g} Hz, {where} the band "
                 f"[{1 - ENTRAINMENT_BAND:g}, {1 + ENTRAINMENT_BAND:g}] x anti-resonance: the fastest frequency of "
                 f"the band (with the torque bound fixed, frequency is what is left to choose), {GOAL_MARGIN:.1%} "
                 "inside its edge for the landing miss")
@@ -67,9 +67,11 @@ def fastest_goal(antiresonance: float, f: np.ndarray | None = None, speed: np.nd
         return Goal(antiresonance, antiresonance)
     order = np.argsort(f)
     f, v = np.asarray(f, float)[order], np.abs(np.asarray(speed, float)[order])
-    i = int(np.clip(np.argmax(v), 1, len(f) - 2))
-    a, b, _ = np.polyfit(f[i - 1 : i + 2] - f[i], v[i - 1 : i + 2], 2)
-    peak = float(f[i] - b / (2 * a)) if a < 0 else float(f[int(np.argmax(v))])
+    i = int(np.argmax(v))
+    peak = float(f[i])  # at an end of the measured band: no extrapolation beyond it
+    if 0 < i < len(f) - 1:
+        a, b, _ = np.polyfit(f[i - 1 : i + 2] - f[i], v[i - 1 : i + 2], 2)
+        peak = float(f[i] - b / (2 * a)) if a < 0 else peak
     lo, hi = (antiresonance * (1 + s * (ENTRAINMENT_BAND - GOAL_MARGIN)) for s in (-1, 1))
     return Goal(min(max(peak, lo), hi), antiresonance, peak)
 

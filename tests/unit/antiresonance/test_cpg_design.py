@@ -173,4 +173,6 @@ def test_the_loop_is_aimed_at_the_fastest_measured_frequency_within_the_entrainm
     assert outside.frequency == pytest.approx(3.374 * (1 - ENTRAINMENT_BAND + GOAL_MARGIN), rel=1e-12)
     above = fastest_goal(2.9, f, speed)
     assert above.frequency == pytest.approx(2.9 * (1 + ENTRAINMENT_BAND - GOAL_MARGIN), rel=1e-12)
+    rising = fastest_goal(2.2, f[:3], -f[:3])  # fastest at the band's end (2.5 Hz): no extrapolation past it
+    assert rising.speed_peak == 2.5 and rising.frequency == pytest.approx(2.2 * (1 + ENTRAINMENT_BAND - GOAL_MARGIN))
     assert fastest_goal(3.374).frequency == 3.374 and fastest_goal(3.374).speed_peak is None  # no speed measured
