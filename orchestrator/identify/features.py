@@ -9,7 +9,10 @@ higher order, and the two locations' difference (about the parabola's error) is 
 combined with how far gain errors of +-noise (relative) can move the vertex.
 `refine(feature, measure)` asks for three new points around the estimate and shrinks the bracket
 about 4x per pass, until the uncertainty is small enough or the noise dominates (a narrower
-bracket would only let the noise move the vertex further).
+bracket would only let the noise move the vertex further); it returns the pass located best.
+New points that cannot be measured (next to an undamped pole no sine settles) are asked for
+further out in the next pass, and the higher-order fit keeps the usable samples just outside the
+bracket, so that its five points survive them.
 
 The uncertainty estimates the parabola's error once the samples resolve the feature (after a
 refinement pass or two); on a coarse grid, next to a pole or another feature, it can be far too
@@ -19,7 +22,8 @@ With complex samples the location is the minimum of |1/H| (resonance) or |H| (an
 along the complex quadratic in f^2 through the three samples instead. An undamped mode's 1/H and an
 undamped zero's H are linear in f^2 and vanish there, so samples well away locate them (no sample
 needs to be near an undamped pole, where a sine response never settles), where the parabolas in
-1/|H|^2 and |H|^2 need samples close around the feature.
+1/|H|^2 and |H|^2 need samples close around the feature. The noise term is then how far that
+complex fit moves when each sample's gain and phase are off by +-noise (relative, and rad).
 """
 
 from __future__ import annotations
@@ -141,6 +145,19 @@ def _complex_extreme(x: np.ndarray, w: np.ndarray, i: int, wide: slice) -> tuple
     return located, value, disagreement
 
 
+def _complex_noise(x3: np.ndarray, w3: np.ndarray, noise: float, located: float) -> float:
+    """Hz, the most the complex-quadratic location moves when each sample's gain is off by a
+    relative +-noise and its phase by +-noise rad (to first order, the effects added up)."""
+    moved = 0.0
+    for k in range(3):
+        for change in (1.0 + noise, complex(math.cos(noise), math.sin(noise))):
+            w = w3.astype(complex)
+            w[k] *= change
+            at = _complex_minimum(x3, w, x3[0], x3[2])[0]
+            moved += abs(math.sqrt(max(at, 0.0)) - located)
+    return moved
+
+
 def _estimate(kind: str, samples: tuple[tuple[float, complex], ...], noise: float, evaluations: int = 0) -> Feature:
     """The feature from its samples around the extreme one (non-finite samples, measurements that
     could not be made, are left out)."""
@@ -168,12 +185,22 @@ def _estimate(kind: str, samples: tuple[tuple[float, complex], ...], noise: floa
     from_noise = (eps / (2 * abs(curvature) * s_x) / (2 * located) if curvature else half_width) if noise else 0.0
     at_gain = (1.0 / math.sqrt(value) if value > 0 else math.inf) if kind == "peak" else math.sqrt(max(value, 0.0))
     h = np.array([s[1] for s in samples])
-    if np.iscomplexobj(h) and (found := _complex_extreme(x, 1.0 / h if kind == "peak" else h, i, wide)):
+    w = 1.0 / h if kind == "peak" else h
+    if np.iscomplexobj(h) and (found := _complex_extreme(x, w, i, wide)):
         located, at_gain, disagreement = found
+        from_noise = _complex_noise(x[i - 1 : i + 2], w[i - 1 : i + 2], noise, located) if noise else 0.0
         if kind == "peak":
             at_gain = 1.0 / at_gain if at_gain > 0 else math.inf
     return Feature(kind, located, at_gain, disagreement, from_noise, (float(f[i - 1]), float(f[i + 1])), samples,
                    evaluations, noise)
+
+
+def _around(samples: dict[float, complex], lo: float, hi: float) -> tuple[tuple[float, complex], ...]:
+    """The usable samples in [lo, hi] and the nearest usable one either side: the higher-order fit
+    keeps its five points even when new samples next to an undamped pole did not settle (nan)."""
+    usable = [(f, v) for f, v in sorted(samples.items()) if np.isfinite(v)]
+    inner = [i for i, (f, _) in enumerate(usable) if lo <= f <= hi]
+    return tuple(usable[max(inner[0] - 1, 0) : inner[-1] + 2]) if inner else ()
 
 
 def refine(feature: Feature, measure: Measure, rtol: float = 1e-5, min_passes: int = 2, max_passes: int = 12,
@@ -184,15 +211,17 @@ def refine(feature: Feature, measure: Measure, rtol: float = 1e-5, min_passes: i
     without one at the pole) and at +-step_fraction of the bracket width around it; the
     new bracket is the pair of samples around the extreme one. After min_passes (a coarse grid's
     uncertainty is not to be trusted), stops when the uncertainty is below rtol * frequency, when
-    the noise term dominates (shrinking the bracket would only make it worse), or after max_passes."""
+    the noise term dominates (shrinking the bracket would only make it worse), or after max_passes;
+    returns the pass (from min_passes on) of the smallest uncertainty, with every sample taken."""
     samples = dict(feature.samples)
-    current = feature
+    current, best = feature, (feature if min_passes == 0 else None)
+    spread = step_fraction
     for done in range(max_passes):
         small = current.uncertainty <= rtol * current.frequency
         if done >= min_passes and (small or current.noise_uncertainty >= current.model_uncertainty):
             break  # good enough, or a narrower bracket would let the noise move the vertex further
         lo, hi = current.bracket
-        step = step_fraction * (hi - lo)
+        step = spread * (hi - lo)
         centre = min(max(current.frequency, lo + step), hi - step)
         # a resonance located on the complex 1/H needs no sample at the pole (an undamped one never settles)
         on_pole = current.kind == "peak" and any(isinstance(v, complex) for _, v in current.samples)
@@ -200,8 +229,13 @@ def refine(feature: Feature, measure: Measure, rtol: float = 1e-5, min_passes: i
         new = np.array([f for f in wanted if f not in samples])
         if new.size == 0:
             break
-        for f, value in zip(new.tolist(), np.atleast_1d(measure(new)).tolist()):
-            samples[f] = value
-        inside = tuple((f, samples[f]) for f in sorted(samples) if lo <= f <= hi)  # nan ones dropped there
-        current = _estimate(current.kind, inside, current.noise, current.evaluations + new.size)
-    return replace(current, samples=tuple(sorted(samples.items())))
+        values = np.atleast_1d(measure(new))
+        samples.update(zip(new.tolist(), values.tolist()))
+        # none usable (next to an undamped pole nothing settles): the next pass measures further out
+        spread = min(2 * spread, 0.375) if not np.isfinite(values).any() else step_fraction
+        current = _estimate(current.kind, _around(samples, lo, hi), current.noise, current.evaluations + new.size)
+        if done + 1 >= min_passes and (best is None or current.uncertainty <= best.uncertainty):
+            best = current
+    # the pass located best: past it, the closer samples only let the gain errors move the fit further
+    chosen = current if best is None else replace(best, evaluations=current.evaluations)
+    return replace(chosen, samples=tuple(sorted(samples.items())))

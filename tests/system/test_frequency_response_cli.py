@@ -78,9 +78,12 @@ def test_dry_swimmer_matches_the_model_and_locates_its_resonances_and_anti_reson
     np.testing.assert_allclose(peaks, chain.undamped_resonances(), rtol=5e-3)
     np.testing.assert_allclose(dips, chain.undamped_antiresonances()[:1], rtol=5e-3)
     np.testing.assert_allclose(peaks + dips, [2.51, 5.84, 3.26], rtol=5e-3)  # the paper's 2.5, 5.8 / 3.2 Hz
-    for x, exact in zip(sorted(features, key=lambda x: float(x["frequency_hz"])), [2.5126, 3.2639, 5.8387]):
-        error = abs(float(x["frequency_hz"]) - exact)
-        assert 0 < float(x["uncertainty_hz"]) and error <= 3 * float(x["uncertainty_hz"]) + 1e-4 * exact, x
+    exact = sorted([*chain.undamped_resonances(), *chain.undamped_antiresonances()[:1]])
+    for x, model in zip(sorted(features, key=lambda x: float(x["frequency_hz"])), exact, strict=True):
+        error, uncertainty = abs(float(x["frequency_hz"]) - model), float(x["uncertainty_hz"])
+        assert 0 < uncertainty <= 5e-3 * model, x  # tight: below 0.5 %
+        assert error <= uncertainty, x  # honest: the model's feature lies within it
+        assert error <= 1e-3 * model, x
 
 
 def test_wet_swimmer_matches_the_model(tmp_path, built_fmus):

@@ -90,6 +90,25 @@ def test_three_link_dry_resonances_and_antiresonance_from_a_coarse_grid():
     assert sum(x.evaluations for x in features) <= 45
 
 
+def test_dry_chain_located_tightly_and_honestly_when_samples_next_to_its_poles_never_settle():
+    """As a sine measurement of the dry swimmer: no point within 0.06 Hz of an undamped pole
+    settles (nan), gains and phases trusted to 1e-3 only; the campaign's 11 log-spaced points."""
+    chain = LinkChain(ChainParameters(water=False))
+    resonances, (antiresonance,) = dry_chain_modes()
+
+    def measure(f):
+        f = np.atleast_1d(np.asarray(f, dtype=float))
+        h = chain.transfer(HZ * f)
+        return np.where(np.min(np.abs(f[:, None] - resonances[None, :]), axis=1) < 0.06, np.nan, h)
+
+    f = np.geomspace(2.15, 6.6, 11)
+    features = [refine(x, measure, rtol=1e-3, max_passes=2) for x in find_features(f, measure(f), noise=1e-3)]
+    for x, exact in zip(features, [resonances[0], antiresonance, resonances[1]], strict=True):
+        assert abs(x.frequency - exact) <= x.uncertainty  # honest
+        assert x.uncertainty <= 5e-3 * exact  # and tight
+        assert x.frequency == pytest.approx(exact, rel=1e-3)
+
+
 def test_wiggles_below_the_prominence_are_no_features():
     f = np.linspace(1.0, 5.0, 41)
     wobbly = 1.0 + 1e-4 * np.sin(37 * f)  # a flat gain with measurement-size ripple
