@@ -38,9 +38,9 @@ def times(n: int, h: float) -> np.ndarray:
 
 
 # ---- every FMU ------------------------------------------------------------------------------------
-def test_there_are_the_nine_fmus(c_fmus):
+def test_there_are_the_ten_fmus(c_fmus):
     assert set(c_fmus) == {"TypesPassThrough", "Counter", "BouncingBall", "ResourceReader", "Feedthrough",
-                           "Accumulator", "LinearSystem", "LinearSystemNoState", "Units"}
+                           "Accumulator", "LinearSystem", "LinearSystemNoState", "Units", "InertiaChain"}
 
 
 @pytest.mark.parametrize("name", fmu_names())
