@@ -1,4 +1,5 @@
-"""`orchestrator run SCENARIO|X.fmu --out DIR [--set k=v ...] [--stop S] [--format csv,mat] [--no-plot]`:
+"""`orchestrator run SCENARIO|X.fmu --out DIR [--set k=v ...] [--stop S] [--format csv,mat] [--no-plot]
+[--no-estimate]`:
 DIR/result.csv and/or DIR/result.mat, DIR/result.png, and DIR/result.json (what ran, how it ended)."""
 
 from __future__ import annotations
@@ -24,6 +25,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--format", default="csv", metavar="csv,mat",
                         help="result files: csv (result.csv, the default), mat (result.mat, Dymola format), or both")
     parser.add_argument("--no-plot", action="store_true", help="do not write result.png")
+    parser.add_argument("--no-estimate", action="store_true",
+                        help="fixed-step runs: skip the companion run at twice the step that gives result.json its "
+                             "error_estimate (about half the run's time again)")
 
 
 def main(args) -> int:
@@ -37,6 +41,7 @@ def main(args) -> int:
     for name in (*(FILE_NAMES[f] for f in formats), "result.png", METADATA):
         free_for_file(out / name)
     metadata = _Metadata(scenario, out, started, clock)
+    metadata.skip_fixed_step_estimate = args.no_estimate
     # From here on a stop signal only raises a flag (the run checks its own between FMU calls), so
     # the rows computed are always written and no stale file looks like this run's.
     with stop_signals_as_flag() as interrupted:
@@ -95,6 +100,7 @@ class _Metadata:
     def __init__(self, scenario, out: Path, started: str, clock: float):
         self.scenario, self.out, self.started, self.clock = scenario, out, started, clock
         self.simulation_s = self.estimate_s = self.method = self.order = None
+        self.skip_fixed_step_estimate = False
 
     def estimate(self, result) -> bool:
         """The error estimate of a fixed-step run: a companion run at twice the step (a
@@ -106,6 +112,9 @@ class _Metadata:
         self.order = order_of(self.scenario)
         if self.scenario.experiment.tolerance is not None:
             self.method = "richardson: the controlled run's steps in quarters against its halves, doubled"
+            return False
+        if self.skip_fixed_step_estimate:
+            self.method = "none: --no-estimate"
             return False
         started = time.perf_counter()
         result.error_estimate, stopped = fixed_step_estimate(result, self.scenario, run, self.order)

@@ -83,3 +83,13 @@ def test_a_loop_says_how_many_passes_it_took(capsys, c_fmus, tmp_path):
     first = passes_of_the_loop(np.array([1.0, -0.8]), 1e-10, 0.5, 1.0, -0.8)
     assert found["loop_iterations"] == {"loop a + b (a.y -> b.u, b.y -> a.u)": first + 1 + 10}
     assert found["steps"]["accepted"] == 10
+
+
+def test_no_estimate_skips_the_companion_run_and_says_so(capsys, c_fmus, tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(scenario_text(coupled(c_fmus), LINKS, stop=1.0, step=0.01, interval=0.1))
+    code, _, err = orchestrator(capsys, "run", path, "--out", tmp_path / "out", "--no-plot", "--no-estimate")
+    assert code == 0, err
+    found = json.loads((tmp_path / "out" / "result.json").read_text())["numerics"]
+    assert found["error_estimate"] is None and found["error_estimate_s"] is None
+    assert found["error_method"] == "none: --no-estimate" and found["steps"]["accepted"] == 100
