@@ -15,7 +15,7 @@ RAW_FUNCTIONS = ("fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2Exit
                  "fmi2Terminate", "fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger",
                  "fmi2GetBoolean", "fmi2SetBoolean", "fmi2GetString", "fmi2SetString", "fmi2GetBooleanStatus",
                  "fmi2GetRealStatus", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
-                 "fmi2SetRealInputDerivatives")
+                 "fmi2SetRealInputDerivatives", "fmi2Reset")
 
 
 class FmpyChanged(RuntimeError):

@@ -45,6 +45,7 @@ class FmuInstance:
         self._instantiated = False
         self._initialized = False
         self._broken = Status.OK  # worst status seen (Error/Fatal forbid terminate; Fatal forbids free)
+        self._initial_state: ctypes.c_void_p | None = None  # restart's fallback where fmi2Reset fails
         self.time: float | None = None  # for error messages
         # what the FMU logged at Warning or worse, the "why" of a failure: (status, text), the last few
         self.messages: deque[tuple[int, str]] = deque(maxlen=20)
@@ -57,7 +58,9 @@ class FmuInstance:
     def __exit__(self, *exc_info) -> None:
         self.close()
 
-    def open(self, start: float, stop: float) -> None:
+    def open(self, start: float, stop: float, keep_initial_state: bool = False) -> None:
+        """Unzip, load, instantiate, set up the experiment. With `keep_initial_state`, the FMU
+        state right after instantiation is kept (where the FMU has one) for `restart`."""
         self.time = start
         self._unzip_dir = str(process_temporary_dir("fmu-"))  # also clears what killed runs left
         try:
@@ -76,8 +79,41 @@ class FmuInstance:
         except Exception as exc:
             raise FmiError("fmi2Instantiate", "failed", self.name, None, str(exc)) from None
         self._instantiated = True
+        if keep_initial_state and self.model.can_get_set_state:
+            self._initial_state = ctypes.c_void_p()
+            if self._raw["fmi2GetFMUstate"](self._slave.component, ctypes.byref(self._initial_state)) > Status.WARNING:
+                self._initial_state = None  # no fallback for fmi2Reset then; not an error of this run
+        self._setup_experiment(start, stop)
+
+    def _setup_experiment(self, start: float, stop: float) -> None:
         self._check("fmi2SetupExperiment", self._raw["fmi2SetupExperiment"](
             self._slave.component, 0, 0.0, start, 1, stop))
+
+    def restart(self, start: float, stop: float) -> bool:
+        """Back to the state right after instantiation (fmi2Reset, else the kept initial FMU
+        state), then set up the experiment. False if the FMU can do neither: open a fresh one."""
+        if self._slave is None or self._broken >= Status.ERROR:
+            return False
+        self.time, self._initialized = start, False
+        self.messages.clear()  # the last run's warnings are not this run's "why"
+        if self._raw["fmi2Reset"](self._slave.component) > Status.WARNING:
+            self.messages.clear()
+            if not self._initial_state or self._raw["fmi2SetFMUstate"](
+                    self._slave.component, self._initial_state) > Status.WARNING:
+                self._broken = Status.ERROR  # in no defined state now: only freeing is left
+                return False
+        self._setup_experiment(start, stop)
+        return True
+
+    def finish_run(self) -> None:
+        """fmi2Terminate after a run whose instance is kept for the next one (as close() would)."""
+        if self._initialized and self._broken < Status.ERROR:
+            self._check("fmi2Terminate", self._raw["fmi2Terminate"](self._slave.component))
+        self._initialized = False
+
+    @property
+    def reusable(self) -> bool:
+        return self._slave is not None and self._broken < Status.ERROR
 
     def enter_initialization_mode(self) -> None:
         self._check("fmi2EnterInitializationMode", self._raw["fmi2EnterInitializationMode"](self._slave.component))
@@ -94,7 +130,7 @@ class FmuInstance:
                 self._release_slave()
         finally:
             self._instantiated = self._initialized = False
-            self._slave = None
+            self._slave, self._initial_state = None, None
             release_logging_callbacks(self._callbacks)
             if self._unzip_dir is not None:
                 shutil.rmtree(self._unzip_dir, ignore_errors=True)
@@ -110,6 +146,8 @@ class FmuInstance:
             try:
                 if self._initialized and self._broken < Status.ERROR:
                     self._raw["fmi2Terminate"](slave.component)
+                if self._initial_state and self._broken < Status.ERROR:
+                    self._raw["fmi2FreeFMUstate"](slave.component, ctypes.byref(self._initial_state))
             finally:
                 free_slave(slave)
 

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import Interrupted
 from ..fmi import FmuInstance, Status
+from ..fmi.reuse import InstancePool
 from ..model.graph import algebraic_loops, stepping_order
 from ..model.scenario import Scenario
 from ..results import EndedBy, Result
@@ -25,13 +26,15 @@ from .recorder import Recorder
 from .step_control import RecordGrid
 
 
-def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = None) -> Result:
+def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = None,
+        pool: InstancePool | None = None) -> Result:
     """Run the scenario; a run that stops early (an FMU's failure, Ctrl-C in the loop) returns its
     rows so far with `stopped` set; one that an FMU ended (fmi2Terminated) ends normally, with its
     last row at that time and `ended_by` set. Raises FmiError if an FMU cannot be instantiated or
     initialized, Interrupted on Ctrl-C before the loop. `progress`, if given, has `start(n_steps)`
     and is called with the number of steps done every so often. `drives` sets free inputs from
-    functions of time (see master.drive)."""
+    functions of time (see master.drive). With `pool`, the instances are taken from it and given
+    back (restarted, not re-instantiated, by the next run of the same FMUs)."""
     drives = checked(scenario, drives)
     exp = scenario.experiment
     recorded = scenario.recorded_variables()
@@ -41,9 +44,7 @@ def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = 
         instances = {}
         for name in order:
             component = scenario.components[name]
-            instance = cleanup.enter_context(FmuInstance(name, component.model))
-            instances[name] = instance
-            instance.open(exp.start, exp.stop)
+            instances[name] = instance = _instance(cleanup, pool, name, component.model, exp)
             _stop_if(interrupted, f"while setting up {name}")
             instance.set_values(component.parameters)
             _stop_if(interrupted, f"while setting up {name}")
@@ -66,6 +67,17 @@ def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = 
         result.ended_by = ended_by
         result.steps = steps.as_dict() if steps is not None else None
         return result
+
+
+def _instance(cleanup: ExitStack, pool: InstancePool | None, name: str, model, exp) -> FmuInstance:
+    """An instance set up for the experiment, released (or given back to `pool`) by `cleanup`."""
+    if pool is None:
+        instance = cleanup.enter_context(FmuInstance(name, model))
+        instance.open(exp.start, exp.stop)
+        return instance
+    instance = pool.acquire(name, model, exp.start, exp.stop)
+    cleanup.callback(pool.release, instance)
+    return instance
 
 
 def _stop_if(interrupted: list, when: str) -> None:

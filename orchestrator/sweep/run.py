@@ -84,14 +84,19 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, workers: int | None = None, das
             jobs[key] = VariantJob(scenario, sweep.metrics, values, digests if dask else None)
     reused = len(records)
     if jobs:
-        with _executor(workers, dask, sweep, digests, retries) as executor, \
-                _progress(sweep.path.stem, len(jobs), progress) as bar:
-            for key, outcome in executor.map_unordered(run_variant, jobs):
-                check_stop()
-                record = failed(outcome.message) if isinstance(outcome, WorkerLost) else outcome
-                cache.put(key, record)
-                records[key] = record
-                bar.update(1)
+        try:
+            with _executor(workers, dask, sweep, digests, retries) as executor, \
+                    _progress(sweep.path.stem, len(jobs), progress) as bar:
+                for key, outcome in executor.map_unordered(run_variant, longest_first(jobs)):
+                    check_stop()
+                    record = failed(outcome.message) if isinstance(outcome, WorkerLost) else outcome
+                    cache.put(key, record)
+                    records[key] = record
+                    bar.update(1)
+        finally:  # instances kept by variants run in this process (workers=1)
+            from ..fmi.reuse import release_process_pool
+
+            release_process_pool()
     rows = [_row(sweep, variant, records[key]) for variant, key in zip(sweep.variants, keys, strict=True)]
     summary = SweepSummary(sweep.columns, rows, computed=len(jobs), reused=reused, cache_problem=cache.unwritable)
     try:
@@ -100,6 +105,15 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, workers: int | None = None, das
         raise OrchestratorError(f"{out_dir / SUMMARY}: cannot write: {exc.strerror or exc}; the finished variants "
                                 f"are kept in {out_dir / CACHE_FOLDER}: run the same command again") from None
     return summary
+
+
+def longest_first(jobs: dict[str, VariantJob]) -> dict[str, VariantJob]:
+    """The jobs by expected number of steps, longest first (grid order among equals): handed out
+    one at a time, the last ones to start are the short ones, so no worker waits on a long tail."""
+    def steps(key: str) -> float:
+        exp = jobs[key].scenario.experiment
+        return (exp.stop - exp.start) / exp.step
+    return {key: jobs[key] for key in sorted(jobs, key=steps, reverse=True)}
 
 
 def _row(sweep: Sweep, variant: Variant, record: dict[str, Any]) -> dict[str, Any]:

@@ -36,26 +36,32 @@ def failed(message: str) -> dict[str, Any]:
 
 
 def run_variant(job: VariantJob) -> dict[str, Any]:
-    from ..master import run  # imported in the worker, not when a sweep file is only validated
+    from ..fmi.reuse import process_pool  # imported in the worker, not when a sweep file is only validated
+    from ..master import run
 
     try:
-        result = run(_with_shipped_fmus(job.scenario, job.shipped_fmus))
+        result = run(_with_shipped_fmus(job.scenario, job.shipped_fmus), pool=process_pool())
     except Exception as exc:  # an FMU that cannot be loaded or initialized: this variant's failure
         return failed(f"{type(exc).__name__}: {exc}")
+    return evaluate_metrics(result, job.metrics, job.values)
+
+
+def evaluate_metrics(result, metrics: tuple[Metric, ...], values: dict[str, float]) -> dict[str, Any]:
+    """The record of a finished run: its metrics, or why it failed."""
     if result.stopped is not None:
         return failed(str(result.stopped))  # "run stopped at t = ...: why"
-    values = {}
-    for metric in job.metrics:
+    computed = {}
+    for metric in metrics:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)  # numpy on odd signals: the value is checked below
-                value = evaluate(metric, result, job.values)
+                value = evaluate(metric, result, values)
         except (ValueError, KeyError, ArithmeticError) as exc:
             return failed(f"metric {metric.name}: {exc}")
         if not math.isfinite(value):
             return failed(f"metric {metric.name} is not finite ({value})")
-        values[metric.name] = value
-    return ok(values)
+        computed[metric.name] = value
+    return ok(computed)
 
 
 def _with_shipped_fmus(scenario: Scenario, shipped: dict[str, str] | None) -> Scenario:

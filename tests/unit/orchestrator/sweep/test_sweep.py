@@ -21,6 +21,7 @@ import pytest
 from orchestrator import cli
 from orchestrator.errors import ScenarioError
 from orchestrator.loading import load_sweep
+from orchestrator.master import run
 from orchestrator.sweep import CACHE_FOLDER, run_sweep
 from orchestrator.sweep import run as sweep_module
 from orchestrator.sweep.executors import LocalPoolExecutor, WorkerLost
@@ -253,20 +254,24 @@ def pool_workers() -> list[psutil.Process]:
     return found
 
 
-def test_a_killed_worker_is_replaced_and_its_variants_rerun(short_sweep, serial_summary, tmp_path):
+@pytest.mark.parametrize("after, which", [(1, "one"), (3, "all")])
+def test_a_killed_worker_is_replaced_and_its_variants_rerun(short_sweep, serial_summary, tmp_path, after, which):
+    """Killed after the first result, or all workers after half of the variants: then at least
+    one of them had run two variants, the second on instances kept from the first."""
     killed, sweep_done = {}, threading.Event()
 
-    def kill_one_worker_after_the_first_result():
+    def kill_workers_after_results():
         while not sweep_done.is_set():
             done = len(list((tmp_path / CACHE_FOLDER).glob("*.json")))
-            workers = pool_workers() if done >= 1 else []
+            workers = pool_workers() if done >= after else []
             if workers:
-                workers[0].kill()
-                killed.update(pid=workers[0].pid, done=done)
+                for worker in workers if which == "all" else workers[:1]:
+                    worker.kill()
+                killed.update(pids=[w.pid for w in workers], done=done)
                 return
             time.sleep(0.01)
 
-    killer = threading.Thread(target=kill_one_worker_after_the_first_result)
+    killer = threading.Thread(target=kill_workers_after_results)
     killer.start()
     try:
         summary = run_sweep(short_sweep, tmp_path, workers=2, progress=False)
@@ -275,6 +280,17 @@ def test_a_killed_worker_is_replaced_and_its_variants_rerun(short_sweep, serial_
         killer.join()
     assert killed and killed["done"] < len(short_sweep.variants)  # killed mid-sweep
     assert summary.rows == serial_summary.rows  # every row, all ok, same numbers
+
+
+def test_variants_on_kept_instances_give_the_metrics_of_fresh_runs(short_sweep, serial_summary):
+    from orchestrator.fmi.reuse import process_pool
+    from orchestrator.sweep.variant import evaluate_metrics
+
+    assert process_pool().restarted >= len(short_sweep.scenario.components) * (len(short_sweep.variants) - 1)
+    for variant, row in zip(short_sweep.variants, serial_summary.rows, strict=True):
+        fresh = evaluate_metrics(run(short_sweep.variant_scenario(variant)), short_sweep.metrics,
+                                 {**short_sweep.constants, **variant.values})
+        assert fresh["metrics"] == {metric.name: row[metric.name] for metric in short_sweep.metrics}  # exactly
 
 
 def test_failing_variants_are_recorded_and_the_sweep_goes_on(built_fmus, tmp_path, capsys):

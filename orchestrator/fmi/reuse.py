@@ -1,0 +1,91 @@
+"""FMU instances kept between the runs of one process (the variants of a sweep on a worker).
+
+A run takes an instance per component from the pool and gives it back afterwards; the next run
+with the same component, FMU file and GUID gets it restarted (fmi2Reset, else its initial FMU
+state: FmuInstance.restart) instead of unzipping, loading and instantiating again. pythonfmu 0.7's
+fmi2Reset constructs a new slave object (what fmi2Instantiate does, without importing or loading
+anything), so a restarted instance starts exactly as a fresh one. An instance that failed
+(fmi2Error or worse), or that can be neither reset nor restored, is freed and replaced by a fresh one.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+
+from ..model.fmu import ModelInfo
+from .instance import FmuInstance
+
+
+class InstancePool:
+    def __init__(self) -> None:
+        self._idle: dict[tuple, FmuInstance] = {}
+        self.opened = self.restarted = 0  # fresh instances and restarted ones, for tests and benchmarks
+
+    def acquire(self, name: str, model: ModelInfo, start: float, stop: float) -> FmuInstance:
+        """An instance ready for the variables to be set: restarted if one is idle, else fresh."""
+        key = _key(name, model)
+        instance = self._idle.pop(key, None)
+        if instance is not None:
+            try:
+                if instance.restart(start, stop):
+                    self.restarted += 1
+                    return instance
+            except BaseException:
+                instance.close()
+                raise
+            instance.close()
+        instance = FmuInstance(name, model)
+        try:
+            instance.open(start, stop, keep_initial_state=True)
+        except BaseException:
+            instance.close()
+            raise
+        self.opened += 1
+        return instance
+
+    def release(self, instance: FmuInstance) -> None:
+        """After a run: keep the instance (terminated) for the next run, or free it if it failed."""
+        key = _key(instance.name, instance.model)
+        try:
+            if instance.reusable and key not in self._idle:
+                instance.finish_run()
+                self._idle[key] = instance
+                return
+        except Exception:  # fmi2Terminate failed: this instance is not kept
+            pass
+        instance.close()
+
+    def close(self) -> None:
+        """Free every idle instance (and delete its unzip folder)."""
+        while self._idle:
+            _, instance = self._idle.popitem()
+            instance.close()
+
+
+def _key(name: str, model: ModelInfo) -> tuple:
+    """A changed FMU file (rebuilt between two sweeps of one process) is never taken for the old one."""
+    try:
+        stat = os.stat(model.path)
+        stamp = (stat.st_size, stat.st_mtime_ns, stat.st_ino)
+    except OSError:
+        stamp = None
+    return name, str(model.path), model.guid, stamp
+
+
+_process_pool: InstancePool | None = None
+
+
+def process_pool() -> InstancePool:
+    """This process's pool, freed at exit (an FMU library left loaded at exit can corrupt memory:
+    see teardown)."""
+    global _process_pool
+    if _process_pool is None:
+        _process_pool = InstancePool()
+        atexit.register(release_process_pool)
+    return _process_pool
+
+
+def release_process_pool() -> None:
+    if _process_pool is not None:
+        _process_pool.close()
