@@ -1,71 +1,206 @@
-"""Sweep scaling: one 20-variant sweep (Fig. 2 scenario, 5 s runs) on 1 worker, on 2 local
-worker processes and on a Dask LocalCluster of 2 workers, in one run; prints wall times and the
-parallel efficiency T1 / (N * TN). Every run starts from an empty cache (nothing is reused).
+"""Sweep scaling on the paper's Fig. 5 and Fig. 7 sweeps, side by side in one run:
 
-    .venv/bin/python benchmarks/sweep_scaling.py [--variants 20] [--stop 5]
+- hand-written: what a user writes without us: per variant, a plain fmpy FMU2Slave loop (extract,
+  instantiate, set the parameters, Gauss-Seidel steps through fmpy's getReal/setReal, record) in
+  a 2-process multiprocessing pool, the same metrics computed from the recorded arrays;
+- ours, 1 worker (in process) and a local pool of 2 (worker start included);
+- ours on a Dask LocalCluster(2) (cluster start excluded).
+
+Prints wall times, parallel efficiency T1 / (2 T2) against our 1-worker time, the ratio to the
+hand-written pool, and the per-variant overhead against the loop time (instrumented variants run
+in this process on kept instances: everything but the time loop, over the loop's own time).
+Every sweep starts from an empty cache.
+
+    .venv/bin/python benchmarks/sweep_scaling.py [--only fig5|fig7] [--every 3] [--thin 1]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import multiprocessing
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 from orchestrator.loading import load_sweep
 from orchestrator.sweep import run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENARIO = ROOT / "scenarios" / "fig2_sine_2hz.toml"
-SWEEP = """\
-scenario = "{scenario}"
-[experiment]
-stop = {stop}
-[vary]
-"source.f" = {{ linspace = [1.0, 5.0, {variants}] }}
-[metrics]
-speed = {{ kind = "mean_abs", signal = "plant.vx", window = 2.0, frequency = "source.f" }}
-amp_phi1 = {{ kind = "amplitude_deg", signal = "plant.phi1", window = 2.0, frequency = "source.f" }}
-"""
+SWEEPS = {"fig5": ROOT / "scenarios" / "fig5_frequency_sweep.toml",
+          "fig7": ROOT / "scenarios" / "fig7_rio_negative_lag.toml"}
 
 
+# ---- the hand-written baseline ------------------------------------------------------------------
+def plain_job(sweep, variant) -> dict:
+    """Plain data for one variant (what a user's script would hold)."""
+    from orchestrator.model.graph import stepping_order
+
+    scenario = sweep.variant_scenario(variant)
+    exp = scenario.experiment
+    return {"fmus": {n: str(c.fmu) for n, c in scenario.components.items()},
+            "parameters": {n: dict(c.parameters) for n, c in scenario.components.items()},
+            "order": stepping_order(list(scenario.components), scenario.connections),
+            "connections": [(c.source, c.output, c.target, c.input) for c in scenario.connections],
+            "recorded": scenario.recorded_variables(), "start": exp.start, "step": exp.step, "n": exp.n_steps,
+            "metrics": sweep.metrics, "values": {**sweep.constants, **variant.values}}
+
+
+def _open(name: str, path: str, folder: str, parameters: dict, start: float):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(path, unzipdir=os.path.join(folder, name)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    slave.instantiate()
+    slave.setupExperiment(startTime=start)
+    slave.enterInitializationMode()
+    for key, value in parameters.items():
+        slave.setReal([vr[key]], [float(value)])
+    return slave, vr
+
+
+def handwritten_variant(job: dict) -> dict:
+    """One variant as a user writes it with fmpy: a Gauss-Seidel loop over FMU2Slave."""
+    from orchestrator.fmi import free_slave  # pythonfmu's exit-time crash is not what is measured
+    from orchestrator.results import Result
+    from orchestrator.sweep.variant import evaluate_metrics
+
+    folder = tempfile.mkdtemp()
+    slaves = {n: _open(n, path, folder, job["parameters"][n], job["start"]) for n, path in job["fmus"].items()}
+    inputs = {n: [(s, slaves[s][1][o], slaves[n][1][i]) for s, o, t, i in job["connections"] if t == n]
+              for n in job["order"]}
+    recorded = [(slaves[r.split(".")[0]][0], slaves[r.split(".")[0]][1][r.split(".", 1)[1]]) for r in job["recorded"]]
+    for n in job["order"]:  # initial values through the chain, then leave initialization
+        for s, out, inp in inputs[n]:
+            slaves[n][0].setReal([inp], slaves[s][0].getReal([out]))
+    for slave, _ in slaves.values():
+        slave.exitInitializationMode()
+    data = np.empty((job["n"] + 1, len(recorded) + 1))
+    data[0] = [job["start"], *(s.getReal([vr])[0] for s, vr in recorded)]
+    h = job["step"]
+    for k in range(1, job["n"] + 1):
+        t = job["start"] + (k - 1) * h
+        for n in job["order"]:
+            slave = slaves[n][0]
+            for s, out, inp in inputs[n]:
+                slave.setReal([inp], slaves[s][0].getReal([out]))
+            slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        data[k] = [t + h, *(s.getReal([vr])[0] for s, vr in recorded)]
+    for slave, _ in slaves.values():
+        slave.terminate()
+        free_slave(slave)
+    shutil.rmtree(folder, ignore_errors=True)
+    return evaluate_metrics(Result(["time", *job["recorded"]], data), job["metrics"], job["values"])
+
+
+def handwritten_pool(sweep) -> tuple[float, list[dict]]:
+    jobs = [plain_job(sweep, variant) for variant in sweep.variants]
+    started = time.perf_counter()
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        records = pool.map(handwritten_variant, jobs, chunksize=1)
+    return time.perf_counter() - started, records
+
+
+# ---- ours -----------------------------------------------------------------------------------------
 def timed_sweep(sweep, **where) -> tuple[float, list]:
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
         summary = run_sweep(sweep, out, progress=False, **where)
         seconds = time.perf_counter() - started
-    assert summary.computed == len(sweep.variants) and not summary.failed
+    assert summary.computed == len(sweep.variants) and not summary.failed, summary.failed[:1]
     return seconds, summary.rows
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--variants", type=int, default=20)
-    parser.add_argument("--stop", type=float, default=5.0, help="seconds simulated per variant")
-    args = parser.parse_args()
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "scaling.toml"
-        path.write_text(SWEEP.format(scenario=SCENARIO, stop=args.stop, variants=args.variants))
-        sweep = load_sweep(path)
+class LoopClock:
+    """A run's progress hook: the CPU time of this process (the FMUs run in it) from the loop's
+    start to its last progress call; CPU time, so that other load on the machine does not count."""
 
-    print(f"{len(sweep.variants)} variants of {args.stop:g} s ({sweep.scenario.experiment.n_steps} steps each); "
-          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} (other load lowers the efficiency)")
-    serial, rows = timed_sweep(sweep, workers=1)
-    print(f"1 worker (in process)   {serial:6.2f} s")
-    pooled, pooled_rows = timed_sweep(sweep, workers=2)
-    print(f"2 local workers         {pooled:6.2f} s   efficiency {serial / (2 * pooled):5.1%}  (incl. worker start)")
+    def start(self, n_steps: int) -> None:
+        self.began = time.process_time()
 
+    def __call__(self, k: int) -> None:
+        self.ended = time.process_time()
+
+
+def overheads(sweep, every: int) -> tuple[float, float, float]:
+    """(overhead of the first variant, mean overhead of the later ones, their mean loop time), CPU
+    s: each variant run as a worker runs it (kept instances, metrics), the loop timed apart."""
+    from orchestrator.fmi.reuse import InstancePool
+    from orchestrator.master import run
+    from orchestrator.sweep.variant import evaluate_metrics
+
+    pool, spent, loops = InstancePool(), [], []
+    try:
+        for variant in sweep.variants[::every]:
+            clock, started = LoopClock(), time.process_time()
+            result = run(sweep.variant_scenario(variant), progress=clock, pool=pool)
+            evaluate_metrics(result, sweep.metrics, {**sweep.constants, **variant.values})
+            spent.append(time.process_time() - started)
+            loops.append(clock.ended - clock.began)
+    finally:
+        pool.close()
+    over = np.array(spent) - np.array(loops)
+    return over[0], float(over[1:].mean()), float(np.mean(loops[1:]))
+
+
+def on_dask(sweep) -> tuple[float, float, list]:
     import distributed
 
     started = time.perf_counter()
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   silence_logs=40) as cluster:
         startup = time.perf_counter() - started
-        on_dask, dask_rows = timed_sweep(sweep, dask=cluster.scheduler_address)
-    print(f"Dask LocalCluster(2)    {on_dask:6.2f} s   efficiency {serial / (2 * on_dask):5.1%}  "
-          f"(cluster start {startup:.2f} s not included)")
-    print("identical rows on all three:", rows == pooled_rows == dask_rows)
+        seconds, rows = timed_sweep(sweep, dask=cluster.scheduler_address)
+    return startup, seconds, rows
+
+
+def compare(label: str, sweep, every: int) -> None:
+    n = len(sweep.variants)
+    print(f"\n{label}: {n} variants of {sweep.scenario.experiment.n_steps} steps, "
+          f"{len(sweep.scenario.components)} FMUs; load average {os.getloadavg()[0]:.2f}")
+    hand, hand_records = handwritten_pool(sweep)
+    print(f"  hand-written fmpy pool (2)  {hand:7.2f} s")
+    serial, rows = timed_sweep(sweep, workers=1)
+    print(f"  ours, 1 worker              {serial:7.2f} s   {hand / serial:4.2f}x the hand-written pool's speed")
+    pooled, pooled_rows = timed_sweep(sweep, workers=2)
+    print(f"  ours, local pool (2)        {pooled:7.2f} s   efficiency {serial / (2 * pooled):5.1%}   "
+          f"{hand / pooled:4.2f}x faster than hand-written   (incl. worker start)")
+    startup, dasked, dask_rows = on_dask(sweep)
+    print(f"  ours, Dask LocalCluster(2)  {dasked:7.2f} s   efficiency {serial / (2 * dasked):5.1%}   "
+          f"{hand / dasked:4.2f}x faster than hand-written   (cluster start {startup:.2f} s excluded)")
+    first, later, loop = overheads(sweep, every)
+    print(f"  per-variant overhead (CPU): {1e3 * later:.1f} ms on kept instances = {later / loop:.2%} of the "
+          f"{loop:.3f} s loop; first variant (fresh instances) {1e3 * first:.1f} ms")
+    print(f"  identical rows on 1 worker, the pool and Dask: {rows == pooled_rows == dask_rows}; "
+          f"largest relative metric difference to the hand-written loop: {_difference(rows, hand_records):.1e}")
+
+
+def _difference(rows: list[dict], records: list[dict]) -> float:
+    worst = 0.0
+    for row, record in zip(rows, records, strict=True):
+        for name, value in record["metrics"].items():
+            worst = max(worst, abs(value - row[name]) / max(abs(row[name]), 1e-300))
+    return worst
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", choices=sorted(SWEEPS), help="one sweep (default: both)")
+    parser.add_argument("--every", type=int, default=3, help="time the overhead on every n-th variant")
+    parser.add_argument("--thin", type=int, default=1, help="keep every n-th variant of the grids (quicker)")
+    args = parser.parse_args()
+    print(f"{os.cpu_count()} cores (other load lowers the efficiency)")
+    for label, path in SWEEPS.items():
+        if args.only in (None, label):
+            sweep = load_sweep(path)
+            compare(label, dataclasses.replace(sweep, variants=sweep.variants[::args.thin]), args.every)
 
 
 if __name__ == "__main__":
