@@ -217,6 +217,27 @@ class FmuInstance:
         if state and self._slave is not None and self._broken < Status.ERROR:
             self._raw["fmi2FreeFMUstate"](self._slave.component, ctypes.byref(state))
 
+    def serialized_state(self) -> bytes:
+        """The FMU state now, as bytes (fmi2SerializeFMUstate): a branch point for other runs."""
+        state = self.get_state()
+        try:
+            return self._slave.serializeFMUstate(state)
+        except Exception as exc:  # fmpy raises FMICallException with the status
+            raise FmiError("fmi2SerializeFMUstate", "failed", self.name, self.time, str(exc)) from None
+        finally:
+            self.free_state(state)
+
+    def restore_serialized_state(self, data: bytes) -> None:
+        """Continue from a state serialized_state() gave (of an instance of the same FMU)."""
+        try:
+            state = self._slave.deSerializeFMUstate(data)
+        except Exception as exc:
+            raise FmiError("fmi2DeSerializeFMUstate", "failed", self.name, self.time, str(exc)) from None
+        try:
+            self.set_state(state)
+        finally:
+            self.free_state(state)
+
     def _references(self, names: list[str]):
         return (ctypes.c_uint * len(names))(*(self.model.variables[n].value_reference for n in names))
 

@@ -54,6 +54,7 @@ def _read_model_info(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
     return ModelInfo(path, md.guid, cs.modelIdentifier if cs else "", cs is not None, variables, feedthrough,
                      _default_experiment(md.defaultExperiment), md.generationTool or "", _units(md),
                      can_get_set_state=bool(cs and cs.canGetAndSetFMUstate),
+                     can_serialize_state=bool(cs and cs.canGetAndSetFMUstate and cs.canSerializeFMUstate),
                      can_interpolate_inputs=bool(cs and cs.canInterpolateInputs),
                      can_vary_step=bool(cs and cs.canHandleVariableCommunicationStepSize))
 

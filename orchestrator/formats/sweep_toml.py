@@ -11,7 +11,7 @@ from ..model.spec import SweepSpec
 from ..model.values import suggestion
 from .toml_source import read_toml
 
-TABLES = ("vary", "derive", "constants", "metrics", "experiment")
+TABLES = ("vary", "derive", "constants", "metrics", "experiment", "branch")
 
 
 def read_sweep_toml(path: str | Path) -> SweepSpec:

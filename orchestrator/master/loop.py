@@ -13,17 +13,19 @@ CHUNKS = 200  # progress reports per run
 
 
 def time_loop(policy, exchange: Exchange, recorder: Recorder, t0: float, h: float, n_steps: int,
-              interrupted: list, progress=None):
+              interrupted: list, progress=None, done: int = 0):
     """Run n_steps; returns None, the SimulationStopped that ended the run early, or the EndedBy of
     an FMU that ended it (a normal end). `progress(k)` is called after every n_steps/CHUNKS steps;
-    `interrupted` turns non-empty on Ctrl-C or SIGTERM."""
+    `interrupted` turns non-empty on Ctrl-C or SIGTERM. `done` steps were run before (by a run
+    whose snapshot this one continues from): their rows are in the recorder already."""
     values, dot, isfinite = exchange.array, exchange.array.dot, math.isfinite
     step, record, every = policy.step, recorder.record, recorder.every
     if not isfinite(dot(values)) and (bad := exchange.non_finite()):  # NaN/inf anywhere makes v.v non-finite
         return stops.non_finite(exchange, bad, t0)
-    record()
+    if not done:
+        record()
     chunk = max(1, n_steps // CHUNKS)
-    for first in range(1, n_steps + 1, chunk):
+    for first in range(done + 1, n_steps + 1, chunk):
         for k in range(first, min(first + chunk, n_steps + 1)):
             t = t0 + (k - 1) * h
             failure = step(t, h)

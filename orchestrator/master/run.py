@@ -16,6 +16,7 @@ from ..results import EndedBy, Result
 from ..signals import stop_signals_as_flag
 from . import stops
 from .algebraic_loops import LoopCallFailed, LoopNotConverged, loop_solvers, with_loops
+from .branch import AtBranch, Branch, PrefixDone, restore
 from .controlled import Steps, controlled_loop
 from .drive import Drive, Driven, DriveWriters, checked
 from .exchange import Exchange
@@ -27,14 +28,16 @@ from .step_control import RecordGrid
 
 
 def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = None,
-        pool: InstancePool | None = None) -> Result:
+        pool: InstancePool | None = None, branch: Branch | None = None) -> Result:
     """Run the scenario; a run that stops early (an FMU's failure, Ctrl-C in the loop) returns its
     rows so far with `stopped` set; one that an FMU ended (fmi2Terminated) ends normally, with its
     last row at that time and `ended_by` set. Raises FmiError if an FMU cannot be instantiated or
     initialized, Interrupted on Ctrl-C before the loop. `progress`, if given, has `start(n_steps)`
     and is called with the number of steps done every so often. `drives` sets free inputs from
     functions of time (see master.drive). With `pool`, the instances are taken from it and given
-    back (restarted, not re-instantiated, by the next run of the same FMUs)."""
+    back (restarted, not re-instantiated, by the next run of the same FMUs). With `branch`, values
+    change at a step, and the run may stop there (returning a Snapshot) or continue from one
+    (see master.branch; fixed steps only)."""
     drives = checked(scenario, drives)
     exp = scenario.experiment
     recorded = scenario.recorded_variables()
@@ -60,8 +63,11 @@ def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = 
         _stop_if(interrupted, "during initialization")
         policy, history = _policy(exp, with_loops(stages, solvers), stages, solvers, exchange, scenario.connections)
         policy = Driven(policy, writers) if drives else policy
-        recorder, row_step, stopped, steps = _march(scenario, policy, history, exchange, instances, solvers,
-                                                    interrupted, progress)
+        try:
+            recorder, row_step, stopped, steps = _march(scenario, policy, history, exchange, instances, solvers,
+                                                        interrupted, progress, branch)
+        except PrefixDone as done:
+            return done.snapshot
         ended_by = stopped if isinstance(stopped, EndedBy) else None
         result = recorder.result(exchange, recorded, exp.start, row_step, None if ended_by else stopped)
         result.ended_by = ended_by
@@ -86,19 +92,28 @@ def _stop_if(interrupted: list, when: str) -> None:
 
 
 def _march(scenario: Scenario, policy, history, exchange: Exchange, instances: dict, solvers: list, interrupted,
-           progress):
+           progress, branch: Branch | None = None):
     """The time loop, fixed or controlled: (recorder, time between rows (of `every` steps when
     fixed), the stop or None, the controller's Steps or None)."""
     exp = scenario.experiment
     if exp.tolerance is None:
         every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
         recorder, row_step, steps = Recorder(exchange, exp.n_steps, every), exp.step, None
+        done = 0
+        if branch is not None:
+            if branch.snapshot is not None:
+                restore(branch.snapshot, instances, exchange, recorder)
+                done = branch.snapshot.steps
+            policy = AtBranch(policy, branch, instances, exchange, recorder, done)
         if progress is not None:
             progress.start(exp.n_steps)
 
         def march():
-            return time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress)
+            return time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress,
+                             done)
     else:
+        if branch is not None:
+            raise ValueError("a run can branch only with fixed steps (no tolerance)")
         row_step = scenario.record_interval or exp.step
         rows = RecordGrid(exp.start, exp.stop, row_step).count
         recorder, steps = Recorder(exchange, rows, 1), Steps()

@@ -47,6 +47,7 @@ class ModelInfo:
     generation_tool: str = ""
     units: dict[str, UnitInfo] = field(default_factory=dict)  # its UnitDefinitions, by unit name
     can_get_set_state: bool = False  # canGetAndSetFMUstate: a step can be rolled back
+    can_serialize_state: bool = False  # canSerializeFMUstate: a sweep can branch from a snapshot
     can_interpolate_inputs: bool = False  # takes input derivatives (fmi2SetRealInputDerivatives)
     can_vary_step: bool = False  # canHandleVariableCommunicationStepSize
 

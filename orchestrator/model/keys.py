@@ -5,6 +5,6 @@ COMPONENT_KEYS = ("fmu", "parameters")
 EXPERIMENT_KEYS = ("start", "stop", "step", "algorithm", "loop_tolerance", "max_iterations", "extrapolation",
                    "tolerance", "min_step", "max_step")
 RECORD_KEYS = ("variables", "interval")
-SWEEP_KEYS = ("description", "scenario", "vary", "derive", "constants", "metrics", "experiment")
+SWEEP_KEYS = ("description", "scenario", "vary", "derive", "constants", "metrics", "experiment", "branch")
 ALGORITHMS = ("gauss-seidel", "jacobi")
 NUMERICS_KEYS = ("loop_tolerance", "max_iterations", "extrapolation", "tolerance", "min_step", "max_step")

@@ -93,4 +93,5 @@ class SweepSpec:
     constants: dict[str, Any]
     metrics: dict[str, Any]
     experiment: dict[str, Any]
+    branch: dict[str, Any] = field(default_factory=dict)  # [branch] time = t: variants share the run before t
     problems: tuple = ()

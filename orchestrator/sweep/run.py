@@ -9,6 +9,7 @@ computes only the missing ones.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import sys
 from dataclasses import dataclass
@@ -67,22 +68,10 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, workers: int | None = None, das
     out_dir.mkdir(parents=True, exist_ok=True)  # the CLI has checked it already; API callers need not
     cache = SweepCache(out_dir / CACHE_FOLDER)
     digests = {name: file_digest(c.fmu) for name, c in sweep.scenario.components.items()}
-    records: dict[str, dict[str, Any]] = {}
-    jobs: dict[str, VariantJob] = {}
-    keys: list[str] = []
-    for variant in sweep.variants:
-        scenario = sweep.variant_scenario(variant)
-        values = {**sweep.constants, **variant.values}
-        key = variant_key(scenario, values, list(sweep.metrics))
-        keys.append(key)
-        if key in records or key in jobs:
-            continue
-        cached = cache.get(key)
-        if cached is not None:
-            records[key] = cached
-        else:
-            jobs[key] = VariantJob(scenario, sweep.metrics, values, digests if dask else None)
-    reused = len(records)
+    keys, records, jobs = _plan(sweep, cache, digests if dask else None)
+    reused, computed = len(records), len(jobs)
+    if jobs and sweep.branch_steps is not None:
+        jobs = _from_prefix(sweep, jobs, records, cache)
     if jobs:
         try:
             with _executor(workers, dask, sweep, digests, retries) as executor, \
@@ -98,13 +87,62 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, workers: int | None = None, das
 
             release_process_pool()
     rows = [_row(sweep, variant, records[key]) for variant, key in zip(sweep.variants, keys, strict=True)]
-    summary = SweepSummary(sweep.columns, rows, computed=len(jobs), reused=reused, cache_problem=cache.unwritable)
+    summary = SweepSummary(sweep.columns, rows, computed=computed, reused=reused, cache_problem=cache.unwritable)
     try:
         summary.path = summary.to_csv(out_dir / SUMMARY)
     except OSError as exc:  # e.g. the disk is full: the rows are in the cache, the rerun writes them
         raise OrchestratorError(f"{out_dir / SUMMARY}: cannot write: {exc.strerror or exc}; the finished variants "
                                 f"are kept in {out_dir / CACHE_FOLDER}: run the same command again") from None
     return summary
+
+
+def _plan(sweep: Sweep, cache: SweepCache, shipped: dict[str, str] | None):
+    """(cache key of every variant, records found in the cache, jobs for the others)."""
+    records: dict[str, dict[str, Any]] = {}
+    jobs: dict[str, VariantJob] = {}
+    keys: list[str] = []
+    branched = {"[branch] steps": sweep.branch_steps} if sweep.branch_steps is not None else {}
+    for variant in sweep.variants:
+        scenario = sweep.variant_scenario(variant)
+        values = {**sweep.constants, **variant.values}
+        key = variant_key(scenario, {**values, **branched}, list(sweep.metrics))
+        keys.append(key)
+        if key in records or key in jobs:
+            continue
+        cached = cache.get(key)
+        if cached is not None:
+            records[key] = cached
+        else:
+            jobs[key] = VariantJob(scenario, sweep.metrics, values, shipped,
+                                   branch=_typed(scenario, variant.overrides) if branched else None)
+    return keys, records, jobs
+
+
+def _from_prefix(sweep: Sweep, jobs: dict[str, VariantJob], records: dict, cache: SweepCache) -> dict:
+    """Run the base scenario up to the branch time once (here); the jobs then continue from its
+    snapshot with their own values. If the prefix fails, so does every variant (recorded, not run)."""
+    from ..master import run
+    from ..master.branch import Branch, Snapshot
+
+    steps = sweep.branch_steps
+    try:
+        snapshot = run(sweep.scenario, branch=Branch(steps, prefix=True))
+    except Exception as exc:  # an FMU that cannot be loaded, initialized or serialized
+        snapshot = f"{type(exc).__name__}: {exc}"
+    if not isinstance(snapshot, Snapshot):
+        why = snapshot if isinstance(snapshot, str) else str(snapshot.stopped)
+        for key in jobs:
+            records[key] = failed(f"the run before the branch time failed: {why}")
+            cache.put(key, records[key])
+        return {}
+    return {key: dataclasses.replace(job, scenario=sweep.scenario, branch=Branch(steps, job.branch, snapshot))
+            for key, job in jobs.items()}
+
+
+def _typed(scenario, overrides: dict[str, float]) -> dict:
+    """A variant's values as the scenario holds them (typed for their FMI setters)."""
+    return {name: scenario.components[name.partition(".")[0]].parameters[name.partition(".")[2]]
+            for name in overrides}
 
 
 def longest_first(jobs: dict[str, VariantJob]) -> dict[str, VariantJob]:

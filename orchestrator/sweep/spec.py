@@ -39,6 +39,7 @@ class Sweep:
     metrics: tuple[Metric, ...]
     variants: tuple[Variant, ...]
     spec: SweepSpec = field(repr=False, compare=False)  # what the file said: validate.regrid starts there
+    branch_steps: int | None = None  # [branch]: the variants' values are set after this many steps
 
     @property
     def parameter_columns(self) -> list[str]:

@@ -25,6 +25,7 @@ class VariantJob:
     metrics: tuple[Metric, ...]
     values: dict[str, float]  # every swept, derived and constant value (for `frequency = "name"`)
     shipped_fmus: dict[str, str] | None = None  # component -> digest: FMUs from the worker's cache
+    branch: Any = None  # a master.branch.Branch: the values set at the branch time, the prefix's snapshot
 
 
 def ok(values: dict[str, Any]) -> dict[str, Any]:
@@ -40,7 +41,7 @@ def run_variant(job: VariantJob) -> dict[str, Any]:
     from ..master import run
 
     try:
-        result = run(_with_shipped_fmus(job.scenario, job.shipped_fmus), pool=process_pool())
+        result = run(_with_shipped_fmus(job.scenario, job.shipped_fmus), pool=process_pool(), branch=job.branch)
     except Exception as exc:  # an FMU that cannot be loaded or initialized: this variant's failure
         return failed(f"{type(exc).__name__}: {exc}")
     return evaluate_metrics(result, job.metrics, job.values)

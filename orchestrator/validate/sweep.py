@@ -21,6 +21,7 @@ from ..model.variables import check_assignment, start_value_problem
 from ..sweep.expressions import CONSTANTS, Expression, ExpressionError
 from ..sweep.metric_kinds import KINDS, METRIC_KEYS
 from ..sweep.spec import Metric, Sweep, Variant
+from .branch import branch_steps
 from .names import DOTTED, IDENTIFIER
 from .scenario import validate_scenario
 
@@ -71,10 +72,16 @@ class _SweepValidator:
         names = {*grid, *derive, *constants}
         metrics = self.metrics(spec.metrics, scenario, names)
         variants = self.variants(grid, derive, constants) if not self.problems else []
+        steps = None
         if scenario is not None:
             self.settable(scenario, [*grid, *derive], variants)
+            if spec.branch and not self.problems:
+                steps, problems = branch_steps(spec.branch, scenario, [n for n in (*grid, *derive) if "." in n])
+                for key, message, *where in problems:
+                    self.problem(key, message, *where)
         self.problems.raise_if_any()
-        return Sweep(spec.path, scenario, grid, tuple(derive), constants, tuple(metrics), tuple(variants), spec)
+        return Sweep(spec.path, scenario, grid, tuple(derive), constants, tuple(metrics), tuple(variants), spec,
+                     branch_steps=steps)
 
     # ---- [vary], [constants], [derive] --------------------------------------------------------
     def grid(self, vary: dict[str, Any]) -> dict[str, tuple[float, ...]]:

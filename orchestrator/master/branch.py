@@ -1,0 +1,89 @@
+"""Runs that branch at a step: the values a variant changes are set at the branch time, and runs
+that share everything before it continue from one serialized snapshot of that prefix.
+
+`run(scenario, branch=Branch(steps, values))` is the plain run with `values` set after `steps`
+steps; with `prefix=True` it stops there and returns the Snapshot (every FMU state serialized,
+the exchanged values, the rows so far); with `snapshot=` it continues from one. Both ways give the
+same result bit for bit where the FMUs serialize their whole state. Fixed steps only: a
+controlled run's step sizes depend on what follows the branch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A run after `steps` steps: what another run needs to continue from there."""
+
+    steps: int
+    states: dict[str, bytes]  # instance -> serialized FMU state
+    exchange: np.ndarray  # the exchanged (and recorded) Real values
+    rows: np.ndarray  # the rows recorded so far
+    numbers: dict[str, tuple[np.ndarray, np.ndarray]]  # Integer, Boolean: (exchanged values, rows so far)
+
+
+@dataclass(frozen=True)
+class Branch:
+    steps: int  # the branch time is start + steps * step
+    values: Mapping[str, Any] = field(default_factory=dict)  # instance.variable -> value, set at the branch time
+    snapshot: Snapshot | None = None  # continue from it (its steps are `steps`)
+    prefix: bool = False  # stop at the branch time: run() returns the Snapshot
+
+
+class PrefixDone(Exception):  # noqa: N818 - not an error: the prefix run has reached the branch time
+    def __init__(self, snapshot: Snapshot):
+        super().__init__("prefix done")
+        self.snapshot = snapshot
+
+
+class AtBranch:
+    """A stepping policy that, before the step after `branch.steps`, sets the branch's values (or,
+    for a prefix run, takes the snapshot and ends the run)."""
+
+    def __init__(self, policy, branch: Branch, instances: dict, exchange, recorder, done: int):
+        self.policy, self.branch, self.instances = policy, branch, instances
+        self.exchange, self.recorder, self.k = exchange, recorder, done
+
+    def step(self, t: float, h: float):
+        self.k += 1
+        if self.k == self.branch.steps + 1:
+            if self.branch.prefix:
+                raise PrefixDone(self.snapshot())
+            set_values(self.instances, self.branch.values)
+        return self.policy.step(t, h)
+
+    def snapshot(self) -> Snapshot:
+        recorder = self.recorder
+        if recorder.strings is not None:
+            raise ValueError("a run that exchanges or records String variables cannot branch")
+        states = {name: instance.serialized_state() for name, instance in self.instances.items()}
+        numbers = {kind: (source.copy(), rows[: recorder.rows].copy())
+                   for kind, (source, rows) in recorder.numbers.items()}
+        return Snapshot(self.branch.steps, states, self.exchange.array.copy(), recorder.data[: recorder.rows].copy(),
+                        numbers)
+
+
+def set_values(instances: dict, values: Mapping[str, Any]) -> None:
+    by_instance: dict[str, dict[str, Any]] = {}
+    for dotted, value in values.items():
+        name, _, variable = dotted.partition(".")
+        by_instance.setdefault(name, {})[variable] = value
+    for name, changed in by_instance.items():
+        instances[name].set_values(changed)
+
+
+def restore(snapshot: Snapshot, instances: dict, exchange, recorder) -> None:
+    """Instances, exchanged values and rows as the prefix run left them at the branch time."""
+    for name, data in snapshot.states.items():
+        instances[name].restore_serialized_state(data)
+    exchange.array[:] = snapshot.exchange
+    recorder.data[: len(snapshot.rows)] = snapshot.rows
+    for kind, (source, rows) in recorder.numbers.items():
+        source[:], rows[: len(snapshot.rows)] = snapshot.numbers[kind]
+    recorder.rows = len(snapshot.rows)
