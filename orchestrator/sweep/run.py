@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import OrchestratorError
+from ..errors import Interrupted, OrchestratorError
 from ..files import atomic_write
 from ..signals import check_stop
 from . import CACHE_FOLDER
@@ -127,10 +127,13 @@ def _from_prefix(sweep: Sweep, jobs: dict[str, VariantJob], records: dict, cache
     steps = sweep.branch_steps
     try:
         snapshot = run(sweep.scenario, branch=Branch(steps, prefix=True))
+    except Interrupted:
+        raise KeyboardInterrupt from None
     except Exception as exc:  # an FMU that cannot be loaded, initialized or serialized
         snapshot = f"{type(exc).__name__}: {exc}"
+    check_stop()  # a prefix stopped by Ctrl-C is not every variant's failure: nothing is cached
     if not isinstance(snapshot, Snapshot):
-        why = snapshot if isinstance(snapshot, str) else str(snapshot.stopped)
+        why = snapshot if isinstance(snapshot, str) else str(snapshot.stopped or snapshot.ended_by)
         for key in jobs:
             records[key] = failed(f"the run before the branch time failed: {why}")
             cache.put(key, records[key])

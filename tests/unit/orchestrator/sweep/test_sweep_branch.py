@@ -64,3 +64,14 @@ def test_a_branch_that_cannot_be_taken_is_refused_line_by_line(built_fmus, c_fmu
         (tmp_path / "b.toml").write_text(SWEEP.format(scenario="s.toml", time=time))
         with pytest.raises(ScenarioError, match=message):
             load_sweep(tmp_path / "b.toml")
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the master's finiteness check
+def test_a_failed_prefix_fails_every_variant_with_its_reason(c_fmus, tmp_path):
+    components = {"ball": (c_fmus["BouncingBall"], {}), "lin": (c_fmus["LinearSystem"], {"a": 3000.0, "x_start": 1.0})}
+    (tmp_path / "s.toml").write_text(scenario_text(components, ["ball.h -> lin.u"], stop=2.0, step=0.01))
+    (tmp_path / "sweep.toml").write_text(SWEEP.format(scenario="s.toml", time=0.6))
+    summary = run_sweep(load_sweep(tmp_path / "sweep.toml"), tmp_path / "out", workers=1, progress=False)
+    assert summary.computed == 3 and len(summary.failed) == 3  # x = exp(3000 t) overflows long before 0.6 s
+    assert all(row["message"].startswith("the run before the branch time failed: ") and "lin.y" in row["message"]
+               for row in summary.rows)
