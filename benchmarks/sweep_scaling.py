@@ -1,8 +1,9 @@
 """Sweep scaling on the paper's Fig. 5 and Fig. 7 sweeps, side by side in one run:
 
 - hand-written: what a user writes without us: per variant, a plain fmpy FMU2Slave loop (extract,
-  instantiate, set the parameters, Gauss-Seidel steps through fmpy's getReal/setReal, record) in
-  a 2-process multiprocessing pool, the same metrics computed from the recorded arrays;
+  instantiate, set the parameters, Gauss-Seidel steps through fmpy's getReal/setReal, one getReal
+  per FMU and step for the recorded outputs) in a 2-process multiprocessing pool, the same metrics
+  computed from the recorded arrays;
 - ours, 1 worker (in process) and a local pool of 2 (worker start included);
 - ours on a Dask LocalCluster(2) (cluster start excluded).
 
@@ -20,6 +21,7 @@ import argparse
 import dataclasses
 import multiprocessing
 import os
+import resource
 import shutil
 import tempfile
 import time
@@ -66,6 +68,17 @@ def _open(name: str, path: str, folder: str, parameters: dict, start: float):
     return slave, vr
 
 
+def _grouped_reads(slaves: dict, names: list[str]) -> list[tuple]:
+    """(slave, value references) per FMU: one getReal per FMU and step for what is recorded
+    (`names` must come grouped by FMU, as recorded_variables() gives them)."""
+    groups: dict[str, list[int]] = {}
+    for dotted in names:
+        name, _, variable = dotted.partition(".")
+        groups.setdefault(name, []).append(slaves[name][1][variable])
+    assert [n.partition(".")[0] for n in names] == [n for n, vrs in groups.items() for _ in vrs]
+    return [(slaves[name][0], vrs) for name, vrs in groups.items()]
+
+
 def handwritten_variant(job: dict) -> dict:
     """One variant as a user writes it with fmpy: a Gauss-Seidel loop over FMU2Slave."""
     from orchestrator.fmi import free_slave  # pythonfmu's exit-time crash is not what is measured
@@ -76,14 +89,14 @@ def handwritten_variant(job: dict) -> dict:
     slaves = {n: _open(n, path, folder, job["parameters"][n], job["start"]) for n, path in job["fmus"].items()}
     inputs = {n: [(s, slaves[s][1][o], slaves[n][1][i]) for s, o, t, i in job["connections"] if t == n]
               for n in job["order"]}
-    recorded = [(slaves[r.split(".")[0]][0], slaves[r.split(".")[0]][1][r.split(".", 1)[1]]) for r in job["recorded"]]
+    recorded = _grouped_reads(slaves, job["recorded"])
     for n in job["order"]:  # initial values through the chain, then leave initialization
         for s, out, inp in inputs[n]:
             slaves[n][0].setReal([inp], slaves[s][0].getReal([out]))
     for slave, _ in slaves.values():
         slave.exitInitializationMode()
     data = np.empty((job["n"] + 1, len(recorded) + 1))
-    data[0] = [job["start"], *(s.getReal([vr])[0] for s, vr in recorded)]
+    data[0] = [job["start"], *(v for s, vrs in recorded for v in s.getReal(vrs))]
     h = job["step"]
     for k in range(1, job["n"] + 1):
         t = job["start"] + (k - 1) * h
@@ -92,7 +105,7 @@ def handwritten_variant(job: dict) -> dict:
             for s, out, inp in inputs[n]:
                 slave.setReal([inp], slaves[s][0].getReal([out]))
             slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        data[k] = [t + h, *(s.getReal([vr])[0] for s, vr in recorded)]
+        data[k] = [t + h, *(v for s, vrs in recorded for v in s.getReal(vrs))]
     for slave, _ in slaves.values():
         slave.terminate()
         free_slave(slave)
@@ -102,20 +115,30 @@ def handwritten_variant(job: dict) -> dict:
 
 def handwritten_pool(sweep) -> tuple[float, list[dict]]:
     jobs = [plain_job(sweep, variant) for variant in sweep.variants]
-    started = time.perf_counter()
-    with multiprocessing.get_context("spawn").Pool(2) as pool:
-        records = pool.map(handwritten_variant, jobs, chunksize=1)
-    return time.perf_counter() - started, records
+    started, cpu = time.perf_counter(), cpu_seconds()
+    pool = multiprocessing.get_context("spawn").Pool(2)
+    records = pool.map(handwritten_variant, jobs, chunksize=1)
+    pool.close()
+    pool.join()  # reaped: their CPU time counts
+    return time.perf_counter() - started, records, cpu_seconds() - cpu
 
 
 # ---- ours -----------------------------------------------------------------------------------------
-def timed_sweep(sweep, **where) -> tuple[float, list]:
+def cpu_seconds() -> float:
+    """CPU time of this process and of its finished (reaped) child processes: pool workers."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def timed_sweep(sweep, **where) -> tuple[float, list, float]:
+    """(wall s, rows, CPU s of this process and its pool workers: other load on the machine does
+    not count there)."""
     with tempfile.TemporaryDirectory() as out:
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), cpu_seconds()
         summary = run_sweep(sweep, out, progress=False, **where)
-        seconds = time.perf_counter() - started
+        seconds, cpu = time.perf_counter() - started, cpu_seconds() - cpu
     assert summary.computed == len(sweep.variants) and not summary.failed, summary.failed[:1]
-    return seconds, summary.rows
+    return seconds, summary.rows, cpu
 
 
 class LoopClock:
@@ -157,7 +180,7 @@ def on_dask(sweep) -> tuple[float, float, list]:
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   silence_logs=40) as cluster:
         startup = time.perf_counter() - started
-        seconds, rows = timed_sweep(sweep, dask=cluster.scheduler_address)
+        seconds, rows, _ = timed_sweep(sweep, dask=cluster.scheduler_address)
     return startup, seconds, rows
 
 
@@ -165,16 +188,19 @@ def compare(label: str, sweep, every: int) -> None:
     n = len(sweep.variants)
     print(f"\n{label}: {n} variants of {sweep.scenario.experiment.n_steps} steps, "
           f"{len(sweep.scenario.components)} FMUs; load average {os.getloadavg()[0]:.2f}")
-    hand, hand_records = handwritten_pool(sweep)
-    print(f"  hand-written fmpy pool (2)  {hand:7.2f} s")
-    serial, rows = timed_sweep(sweep, workers=1)
-    print(f"  ours, 1 worker              {serial:7.2f} s   {hand / serial:4.2f}x the hand-written pool's speed")
-    pooled, pooled_rows = timed_sweep(sweep, workers=2)
-    print(f"  ours, local pool (2)        {pooled:7.2f} s   efficiency {serial / (2 * pooled):5.1%}   "
-          f"{hand / pooled:4.2f}x faster than hand-written   (incl. worker start)")
+    hand, hand_records, hand_cpu = handwritten_pool(sweep)
+    print(f"  hand-written fmpy pool (2)  {hand:7.2f} s   CPU {hand_cpu:7.2f} s")
+    serial, rows, serial_cpu = timed_sweep(sweep, workers=1)
+    print(f"  ours, 1 worker              {serial:7.2f} s   CPU {serial_cpu:7.2f} s   "
+          f"{hand / serial:4.2f}x the hand-written pool's speed")
+    pooled, pooled_rows, pooled_cpu = timed_sweep(sweep, workers=2)
+    print(f"  ours, local pool (2)        {pooled:7.2f} s   CPU {pooled_cpu:7.2f} s   efficiency "
+          f"{serial / (2 * pooled):5.1%}   {hand / pooled:4.2f}x faster than hand-written   (incl. worker start)")
     startup, dasked, dask_rows = on_dask(sweep)
-    print(f"  ours, Dask LocalCluster(2)  {dasked:7.2f} s   efficiency {serial / (2 * dasked):5.1%}   "
+    print(f"  ours, Dask LocalCluster(2)  {dasked:7.2f} s                 efficiency {serial / (2 * dasked):5.1%}   "
           f"{hand / dasked:4.2f}x faster than hand-written   (cluster start {startup:.2f} s excluded)")
+    print(f"  CPU: the pool spends {pooled_cpu / serial_cpu:.3f}x the CPU of 1 worker (1.000: no parallel overhead; "
+          "a wall-time efficiency below that is other load)")
     first, later, loop = overheads(sweep, every)
     print(f"  per-variant overhead (CPU): {1e3 * later:.1f} ms on kept instances = {later / loop:.2%} of the "
           f"{loop:.3f} s loop; first variant (fresh instances) {1e3 * first:.1f} ms")
