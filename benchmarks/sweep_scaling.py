@@ -95,7 +95,7 @@ def handwritten_variant(job: dict) -> dict:
             slaves[n][0].setReal([inp], slaves[s][0].getReal([out]))
     for slave, _ in slaves.values():
         slave.exitInitializationMode()
-    data = np.empty((job["n"] + 1, len(recorded) + 1))
+    data = np.empty((job["n"] + 1, len(job["recorded"]) + 1))
     data[0] = [job["start"], *(v for s, vrs in recorded for v in s.getReal(vrs))]
     h = job["step"]
     for k in range(1, job["n"] + 1):
