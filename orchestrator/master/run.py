@@ -8,12 +8,14 @@ from contextlib import ExitStack
 
 from ..errors import Interrupted
 from ..fmi import FmuInstance, Status
+from ..fmi.reuse import InstancePool
 from ..model.graph import algebraic_loops, stepping_order
 from ..model.scenario import Scenario
 from ..results import EndedBy, Result
 from ..signals import stop_signals_as_flag
 from . import stops
 from .algebraic_loops import LoopCallFailed, LoopNotConverged, loop_solvers, with_loops
+from .branch import AtBranch, Branch, PrefixDone, restore
 from .controlled import Steps, controlled_loop, replay_loop
 from .drive import Drive, Driven, DriveWriters, checked
 from .exchange import Exchange
@@ -25,20 +27,24 @@ from .richardson import with_companion
 from .step_control import RecordGrid, coupling_order
 
 
-def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = None) -> Result:
+def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = None,
+        pool: InstancePool | None = None, branch: Branch | None = None) -> Result:
     """Run the scenario; a run that stops early (an FMU's failure, Ctrl-C in the loop) returns its
     rows so far with `stopped` set; one that an FMU ended (fmi2Terminated) ends normally, with its
     last row at that time and `ended_by` set. Raises FmiError if an FMU cannot be instantiated or
     initialized, Interrupted on Ctrl-C before the loop. `progress`, if given, has `start(n_steps)`
     and is called with the number of steps done every so often. `drives` sets free inputs from
-    functions of time (see master.drive). Under step-size control the rows are those of the
+    functions of time (see master.drive). With `pool`, the instances are taken from it and given
+    back (restarted, not re-instantiated, by the next run of the same FMUs). With `branch`, values
+    change at a step, and the run may stop there (returning a Snapshot) or continue from one
+    (see master.branch; fixed steps only). Under step-size control the rows are those of the
     controlled run's steps in quarters, with their `error_estimate` (master.richardson)."""
     drives = checked(scenario, drives)
-    result, steps = _run(scenario, progress, drives)
+    result, steps = _run(scenario, progress, drives, pool, branch)
     if steps is None:
         return result
-    return with_companion(result, steps.sequence, lambda sequence: _run(scenario, None, drives, sequence)[0],
-                          order_of(scenario))
+    return with_companion(result, steps.sequence,
+                          lambda sequence: _run(scenario, None, drives, pool, replay=sequence)[0], order_of(scenario))
 
 
 def order_of(scenario: Scenario) -> int:
@@ -48,8 +54,10 @@ def order_of(scenario: Scenario) -> int:
                           [scenario.components[name].model.can_interpolate_inputs for name in fed])
 
 
-def _run(scenario: Scenario, progress, drives: dict, replay=None) -> tuple[Result, Steps | None]:
-    """The run (or, given `replay`, the steps (t, h, on_grid) taken as they are) and its Steps."""
+def _run(scenario: Scenario, progress, drives: dict, pool: InstancePool | None = None, branch: Branch | None = None,
+         replay=None) -> tuple[Result, Steps | None]:
+    """The run (or, given `replay`, the steps (t, h, on_grid) taken as they are) and its Steps (a
+    branch's prefix returns its Snapshot instead of a Result)."""
     exp = scenario.experiment
     recorded = scenario.recorded_variables()
     names = list(scenario.components)
@@ -58,9 +66,7 @@ def _run(scenario: Scenario, progress, drives: dict, replay=None) -> tuple[Resul
         instances = {}
         for name in order:
             component = scenario.components[name]
-            instance = cleanup.enter_context(FmuInstance(name, component.model))
-            instances[name] = instance
-            instance.open(exp.start, exp.stop)
+            instances[name] = instance = _instance(cleanup, pool, name, component.model, exp)
             _stop_if(interrupted, f"while setting up {name}")
             instance.set_values(component.parameters)
             _stop_if(interrupted, f"while setting up {name}")
@@ -76,8 +82,11 @@ def _run(scenario: Scenario, progress, drives: dict, replay=None) -> tuple[Resul
         _stop_if(interrupted, "during initialization")
         policy, history = _policy(exp, with_loops(stages, solvers), stages, solvers, exchange, scenario.connections)
         policy = Driven(policy, writers) if drives else policy
-        recorder, row_step, stopped, steps = _march(scenario, policy, history, exchange, instances, solvers,
-                                                    interrupted, progress, replay)
+        try:
+            recorder, row_step, stopped, steps = _march(scenario, policy, history, exchange, instances, solvers,
+                                                        interrupted, progress, replay, branch)
+        except PrefixDone as done:
+            return done.snapshot, None
         ended_by = stopped if isinstance(stopped, EndedBy) else None
         result = recorder.result(exchange, recorded, exp.start, row_step, None if ended_by else stopped)
         result.ended_by = ended_by
@@ -93,25 +102,45 @@ def _fixed_steps(exp, result: Result) -> dict:
     return {"accepted": taken, "rejected": 0, "smallest": exp.step, "largest": exp.step}
 
 
+def _instance(cleanup: ExitStack, pool: InstancePool | None, name: str, model, exp) -> FmuInstance:
+    """An instance set up for the experiment, released (or given back to `pool`) by `cleanup`."""
+    if pool is None:
+        instance = cleanup.enter_context(FmuInstance(name, model))
+        instance.open(exp.start, exp.stop)
+        return instance
+    instance = pool.acquire(name, model, exp.start, exp.stop)
+    cleanup.callback(pool.release, instance)
+    return instance
+
+
 def _stop_if(interrupted: list, when: str) -> None:
     if interrupted:
         raise Interrupted(f"run interrupted {when}; nothing was computed")
 
 
 def _march(scenario: Scenario, policy, history, exchange: Exchange, instances: dict, solvers: list, interrupted,
-           progress, replay):
+           progress, replay=None, branch: Branch | None = None):
     """The time loop, fixed, controlled or replayed: (recorder, time between rows (of `every`
     steps when fixed), the stop or None, the controller's Steps or None)."""
     exp = scenario.experiment
     if exp.tolerance is None:
         every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
         recorder, row_step, steps = Recorder(exchange, exp.n_steps, every), exp.step, None
+        done = 0
+        if branch is not None:
+            if branch.snapshot is not None:
+                restore(branch.snapshot, instances, exchange, recorder)
+                done = branch.snapshot.steps
+            policy = AtBranch(policy, branch, instances, exchange, recorder, done)
         if progress is not None:
             progress.start(exp.n_steps)
 
         def march():
-            return time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress)
+            return time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress,
+                             done)
     else:
+        if branch is not None:
+            raise ValueError("a run can branch only with fixed steps (no tolerance)")
         row_step = scenario.record_interval or exp.step
         rows = RecordGrid(exp.start, exp.stop, row_step).count
         recorder, steps = Recorder(exchange, rows, 1), Steps()
