@@ -89,14 +89,7 @@ def _response(args, scenario, out: Path):
 def _measure(args, scenario, out: Path, name: str, speed: str | None):
     from orchestrator.cli.frequency_response import placed
     from orchestrator.identify.campaign import grid, run_campaign
-    from orchestrator.identify.report import (
-        BODE_PNG,
-        FEATURES_CSV,
-        RESPONSE_CSV,
-        plot_bode,
-        write_features_csv,
-        write_response_csv,
-    )
+    from orchestrator.identify.report import write_campaign
     from orchestrator.identify.sine_runs import sine_experiment
 
     # the speed is only averaged: the loop's frequency is then chosen for it within the entrainment band
@@ -107,9 +100,7 @@ def _measure(args, scenario, out: Path, name: str, speed: str | None):
                                 passes=args.passes)
     if campaign.failures:
         raise UserError([f"measurement failed at {m}" for m in sorted(campaign.failures.values())[:3]])
-    write_response_csv(campaign, out / RESPONSE_CSV)
-    write_features_csv(campaign, out / FEATURES_CSV)
-    plot_bode(campaign, out / BODE_PNG)
+    write_campaign(campaign, out)
     return campaign
 
 

@@ -83,14 +83,7 @@ def _load(args):
 
 def main(args) -> int:
     from ..identify.campaign import grid, run_campaign
-    from ..identify.report import (
-        BODE_PNG,
-        FEATURES_CSV,
-        RESPONSE_CSV,
-        plot_bode,
-        write_features_csv,
-        write_response_csv,
-    )
+    from ..identify.report import BODE_PNG, FEATURES_CSV, RESPONSE_CSV, write_campaign
     from ..identify.sine_runs import DEFAULT_CRITERIA, sine_experiment
 
     second = _checked(args)
@@ -107,9 +100,7 @@ def main(args) -> int:
                                 passes=args.passes)
     if not campaign.points:
         raise UserError([f"no frequency could be measured: {m}" for m in list(campaign.failures.values())[:3]])
-    write_response_csv(campaign, out / RESPONSE_CSV)
-    write_features_csv(campaign, out / FEATURES_CSV)
-    plot_bode(campaign, out / BODE_PNG)
+    write_campaign(campaign, out)
     print(f"wrote {out / RESPONSE_CSV}: {len(campaign.points)} frequencies in {time.perf_counter() - started:.1f} s")
     for name, features in campaign.features.items():
         for x in features:

@@ -40,8 +40,7 @@ def main(args) -> int:
     out = output_dir(args.out)
     for name in (*(FILE_NAMES[f] for f in formats), "result.png", METADATA):
         free_for_file(out / name)
-    metadata = _Metadata(scenario, out, started, clock)
-    metadata.skip_fixed_step_estimate = args.no_estimate
+    metadata = _Metadata(scenario, out, started, clock, fixed_step_estimate=not args.no_estimate)
     # From here on a stop signal only raises a flag (the run checks its own between FMU calls), so
     # the rows computed are always written and no stale file looks like this run's.
     with stop_signals_as_flag() as interrupted:
@@ -97,10 +96,10 @@ def _write_files(result, scenario, out: Path, formats, no_plot: bool) -> list[Pa
 class _Metadata:
     """Writes result.json; the clock started with the command."""
 
-    def __init__(self, scenario, out: Path, started: str, clock: float):
+    def __init__(self, scenario, out: Path, started: str, clock: float, fixed_step_estimate: bool = True):
         self.scenario, self.out, self.started, self.clock = scenario, out, started, clock
+        self.fixed_step_estimate = fixed_step_estimate  # False: --no-estimate
         self.simulation_s = self.estimate_s = self.method = self.order = None
-        self.skip_fixed_step_estimate = False
 
     def estimate(self, result) -> bool:
         """The error estimate of a fixed-step run: a companion run at twice the step (a
@@ -113,7 +112,7 @@ class _Metadata:
         if self.scenario.experiment.tolerance is not None:
             self.method = "richardson: the controlled run's steps in quarters against its halves, doubled"
             return False
-        if self.skip_fixed_step_estimate:
+        if not self.fixed_step_estimate:
             self.method = "none: --no-estimate"
             return False
         started = time.perf_counter()

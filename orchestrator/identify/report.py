@@ -104,3 +104,10 @@ def plot_bode(campaign: Campaign, path: Path, title: str = "") -> Path:
     figure.suptitle(title or f"{campaign.experiment.input} -> outputs, amplitude {campaign.amplitude:g}", fontsize=9)
     figure.savefig(path, dpi=100)
     return path
+
+
+def write_campaign(campaign: Campaign, out: Path) -> None:
+    """The files of a measurement in `out`: frequency_response.csv, features.csv, bode.png."""
+    write_response_csv(campaign, out / RESPONSE_CSV)
+    write_features_csv(campaign, out / FEATURES_CSV)
+    plot_bode(campaign, out / BODE_PNG)
