@@ -11,7 +11,7 @@ import pickle
 from lag_filter import lag_advance, lag_problems
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
-from pythonfmu_block_support import refuse, register_parameters
+from pythonfmu_block_support import get_real_by_name, refuse, register_parameters, set_real_by_name
 
 PARAMETERS = (  # name, default, description with unit
     ("k", math.sqrt(2.0), "static gain [1] (unit of y per unit of u)"),
@@ -25,6 +25,7 @@ class FirstOrder(Fmi2Slave):
     direct_feedthrough = {}  # y is the filter state: no direct feedthrough (written by orchestrator.build)
     bounds = {"T": (0.0, None)}  # FMI min/max, checked before a run starts
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+    get_real, set_real = get_real_by_name, set_real_by_name  # every step: by attribute name
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -9,7 +9,7 @@ import pickle
 
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
-from pythonfmu_block_support import refuse, register_parameters
+from pythonfmu_block_support import get_real_by_name, refuse, register_parameters, set_real_by_name
 from rio_dynamics import RioParameters, rio_advance, rio_output
 
 DESCRIPTIONS = {
@@ -27,6 +27,7 @@ class Rio(Fmi2Slave):
     direct_feedthrough = {}  # y comes from the oscillator state only (written by orchestrator.build)
     bounds = {"f_o": (0.0, 1000.0), "mu": (0.0, None)}  # FMI min/max (rio_dynamics.MAX_F_O: the substep cost)
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+    get_real, set_real = get_real_by_name, set_real_by_name  # every step: by attribute name
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -8,7 +8,7 @@ import math
 import pickle
 
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
-from pythonfmu_block_support import refuse, register_parameters
+from pythonfmu_block_support import get_real_by_name, refuse, register_parameters, set_real_by_name
 
 PARAMETERS = (  # name, default, description with unit
     ("amplitude", 3e-5, "amplitude of the sine, in the unit of y (N.m to drive the swimmer)"),
@@ -24,6 +24,7 @@ class Sine(Fmi2Slave):
     direct_feedthrough = {}  # no inputs; orchestrator.build writes it as the outputs' dependencies
     bounds = {"f": (0.0, None)}  # FMI min/max, checked before a run starts
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+    get_real, set_real = get_real_by_name, set_real_by_name  # every step: by attribute name
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

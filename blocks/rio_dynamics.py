@@ -65,16 +65,31 @@ def rio_output(state, p: RioParameters) -> float:
 
 def rio_advance(state, y: float, h: float, p: RioParameters):
     """RK4 over one communication step h with y held; substeps <= min(1 ms, 0.1/w_o).
-    Written out on four floats: this is the Rio FMU's hot path."""
+    This is the Rio FMU's hot path, so the four stages of `rio_rhs` are written out on floats, with
+    the parameters read once per step: the same operations in the same order (the result is that of
+    RK4 on `rio_rhs` to the bit), at half the cost of calling it."""
     steps = p.substeps(h)
     dt = h / steps
     half, sixth = 0.5 * dt, dt / 6.0
+    w_o, neg_mu, hy = p.omega_o, -p.mu, p.h * y
+    tanh = math.tanh
     x1, x2, x3, x4 = state
     for _ in range(steps):
-        a1, a2, a3, a4 = rio_rhs((x1, x2, x3, x4), y, p)
-        b1, b2, b3, b4 = rio_rhs((x1 + half * a1, x2 + half * a2, x3 + half * a3, x4 + half * a4), y, p)
-        c1, c2, c3, c4 = rio_rhs((x1 + half * b1, x2 + half * b2, x3 + half * b3, x4 + half * b4), y, p)
-        d1, d2, d3, d4 = rio_rhs((x1 + dt * c1, x2 + dt * c2, x3 + dt * c3, x4 + dt * c4), y, p)
+        a1, a3 = w_o * x2, w_o * x4
+        a2 = w_o * (2 * (neg_mu * tanh(x4) + hy) - x1 - 2 * x2)
+        a4 = w_o * (2 * (neg_mu * tanh(x2) - hy) - x3 - 2 * x4)
+        s1, s2, s3, s4 = x1 + half * a1, x2 + half * a2, x3 + half * a3, x4 + half * a4
+        b1, b3 = w_o * s2, w_o * s4
+        b2 = w_o * (2 * (neg_mu * tanh(s4) + hy) - s1 - 2 * s2)
+        b4 = w_o * (2 * (neg_mu * tanh(s2) - hy) - s3 - 2 * s4)
+        s1, s2, s3, s4 = x1 + half * b1, x2 + half * b2, x3 + half * b3, x4 + half * b4
+        c1, c3 = w_o * s2, w_o * s4
+        c2 = w_o * (2 * (neg_mu * tanh(s4) + hy) - s1 - 2 * s2)
+        c4 = w_o * (2 * (neg_mu * tanh(s2) - hy) - s3 - 2 * s4)
+        s1, s2, s3, s4 = x1 + dt * c1, x2 + dt * c2, x3 + dt * c3, x4 + dt * c4
+        d1, d3 = w_o * s2, w_o * s4
+        d2 = w_o * (2 * (neg_mu * tanh(s4) + hy) - s1 - 2 * s2)
+        d4 = w_o * (2 * (neg_mu * tanh(s2) - hy) - s3 - 2 * s4)
         x1 += sixth * (a1 + 2.0 * (b1 + c1) + d1)
         x2 += sixth * (a2 + 2.0 * (b2 + c2) + d2)
         x3 += sixth * (a3 + 2.0 * (b3 + c3) + d3)

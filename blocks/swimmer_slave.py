@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from chain_dynamics import ChainParameters, LinkChain, Rk4Integrator
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
-from pythonfmu_block_support import refuse, register_parameters
+from pythonfmu_block_support import get_real_by_name, refuse, register_parameters, set_real_by_name
 
 _NOMINAL = ChainParameters()
 # FMU parameter -> (ChainParameters field, default, description with unit), after the masses
@@ -107,6 +107,7 @@ def chain_swimmer(n_links: int, per_link_masses: bool = False):
             if not name.startswith("__") or name == "__init__":
                 setattr(cls, name, member)
         cls._publish = _publisher(n_links)
+        cls.get_real, cls.set_real = get_real_by_name, set_real_by_name  # every step: by attribute name
         abc.update_abstractmethods(cls)  # do_step is abstract in Fmi2Slave until installed here
         return cls
 
