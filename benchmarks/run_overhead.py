@@ -31,6 +31,20 @@ FRESH_BEFORE = """import time; t = time.perf_counter()
 from orchestrator.build import ensure_fresh; from orchestrator.scenario import fmu_paths
 ensure_fresh(fmu_paths({scenario!r})); print(time.perf_counter() - t)"""
 FLOOR = "import numpy, fmpy.fmi2"  # interpreter start and the imports no FMI run in Python avoids
+# Process start to the first step of the time loop, the issue's measure: the CLI as the
+# `orchestrator` script runs it, with the loop wrapped to print the (system-wide, monotonic)
+# perf_counter when it starts; the parent took its own just before starting the process.
+FIRST_STEP = """import sys, time
+import orchestrator.master
+runner = sys.modules["orchestrator.master.run"]  # the module (the package exports its function)
+time_loop = runner.time_loop
+def timed(*args, **kwargs):
+    print("first step at", time.perf_counter(), file=sys.stderr, flush=True)
+    return time_loop(*args, **kwargs)
+runner.time_loop = timed
+sys.argv = ["orchestrator", *{argv!r}]
+from orchestrator.cli import entry
+entry()"""
 FRESH_AFTER = """import time; t = time.perf_counter()
 from antiresonance.fmu_library import library; lib = library(); lib.fmu("Sine"); lib.fmu("Swimmer")
 print(time.perf_counter() - t)"""
@@ -68,6 +82,17 @@ def best_wall(command: list[str], cwd: Path, env: dict[str, str], repeats: int) 
     return min(times)
 
 
+def best_first_step(argv: list[str], cwd: Path, env: dict[str, str], repeats: int) -> float:
+    """Process start to the loop's first step, best of `repeats` (the time loop wrapped, FIRST_STEP)."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        done = subprocess.run([sys.executable, "-c", FIRST_STEP.format(argv=argv)], cwd=cwd, env=env, check=True,
+                              capture_output=True, text=True)
+        times.append(float(re.search(r"first step at (\S+)", done.stderr)[1]) - start)
+    return min(times)
+
+
 def measure(tree: Path, fresh_code: str, repeats: int, out: Path) -> tuple[float, float]:
     scenario = one_step_scenario(tree)
     env = command_env(tree)
@@ -88,12 +113,16 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         base = Path(folder)
         before = measure(unpack(args.baseline, base / "before"), FRESH_BEFORE, args.repeats, base / "out-before")
-        after = measure(unpack("HEAD", base / "after"), FRESH_AFTER, args.repeats, base / "out-after")
+        tree = unpack("HEAD", base / "after")
+        after = measure(tree, FRESH_AFTER, args.repeats, base / "out-after")
+        argv = ["run", str(one_step_scenario(tree)), "--out", str(base / "out-first"), "--no-plot"]
+        first_step = best_first_step(argv, tree, command_env(tree), args.repeats)
     print(f"orchestrator run, one step, --no-plot (best of {args.repeats}; {os.cpu_count()} cores, "
           f"load {os.getloadavg()[0]:.2f})")
     print(f"  {'':28}{'before':>10}{'after':>10}{'ratio':>8}")
     print(f"  {'process start to exit':28}{before[0]:9.3f}s{after[0]:9.3f}s{after[0] / before[0]:8.2f}")
     print(f"  {'deciding the FMUs are fresh':28}{before[1]:9.3f}s{after[1]:9.3f}s{after[1] / before[1]:8.2f}")
+    print(f"  {'process start to first step':28}{'':>10}{first_step:9.3f}s   (the issue's target: < 0.3 s)")
     floor = best_wall([sys.executable, "-c", FLOOR], ROOT, command_env(ROOT), args.repeats)
     print(f"  floor: `python -c '{FLOOR}'` {floor:.3f}s (what any fmpy-based tool pays before its first "
           f"step here); run above it: before {before[0] - floor:.3f}s, after {after[0] - floor:.3f}s")
