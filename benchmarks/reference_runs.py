@@ -1,11 +1,12 @@
 """Shared by error_calibration.py and step_control_efficiency.py: the paper's scenarios cut to a
 stop time, recorded every 0.01 s (plant.vx, plant.phi1), their fixed-step reference runs at
 h = 5e-5 s (and 1e-4 s, whose difference is the reference's own first-order error), cached in
-build/benchmarks/ by scenario, stop and step, and the true largest error of a run against them."""
+build/benchmarks/ by scenario (its file's digest), stop and step, and the true largest error of a run against them."""
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import sys
 import time
 from pathlib import Path
@@ -39,7 +40,9 @@ def timed(scenario_):
 
 def fixed(name: str, stop: float, step: float) -> dict[str, np.ndarray]:
     """The columns of a fixed-step run (cached)."""
-    path = CACHE / f"{name}_{stop:g}_{step:g}.npz"
+    file, _ = SCENARIOS[name]
+    digest = hashlib.sha256((ROOT / "scenarios" / f"{file}.toml").read_bytes()).hexdigest()[:12]
+    path = CACHE / f"{name}_{digest}_{stop:g}_{step:g}.npz"  # an edited scenario is a new reference
     if path.is_file():
         return dict(np.load(path))
     result, wall, _ = timed(scenario(name, stop, step=step))

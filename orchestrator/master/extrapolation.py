@@ -31,6 +31,14 @@ from .policies import Failure
 _LAST_GOOD = Status.WARNING
 
 
+def mean_weights(times: tuple[float, ...]) -> tuple[float, ...]:
+    """Weights w with  mean of P over [0, 1] = sum_i w_i y_i  for the polynomial P through the
+    samples (times[i], y_i) (times in steps, relative to the step's start): the means of the Lagrange
+    basis polynomials."""
+    basis = taylor_coefficients(np.array(times), np.eye(len(times)))  # column i: the basis polynomial L_i
+    return tuple((basis.T @ (1.0 / np.arange(1, len(times) + 1))).tolist())
+
+
 def taylor_coefficients(times: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Taylor coefficients at local time 0, shape (m, n), of the polynomial of degree m-1 through
     the m samples (times (m,) distinct, values (m, n)); by divided differences."""
@@ -54,6 +62,8 @@ class History:
         self.array = array
         self.times: deque[float] = deque(maxlen=order + 2)
         self.samples: deque[np.ndarray] = deque(maxlen=order + 2)
+        self.sample_lists: deque[list[float]] = deque(maxlen=order + 2)  # the same as floats (the fast path)
+        self.pattern: tuple[float, ...] = ()
         self.h = 0.0
         self.all_fresh = False  # the first step's corrector: every source's new value is known
 
@@ -64,6 +74,9 @@ class History:
         if not self.times or self.times[-1] != t:
             self.times.append(t)
             self.samples.append(self.array.copy())
+            self.sample_lists.append(self.array.tolist())
+        # the sample times in steps of h from t, rounded so that fixed steps repeat one pattern
+        self.pattern = tuple(round((time - t) / h, 9) for time in self.times)
 
     def local_times(self, count: int) -> np.ndarray:
         """The newest `count` sample times relative to the newest."""
@@ -87,6 +100,9 @@ class ExtrapolatedFeed:
                 buffer = TypedBuffer("Real", len(names))
                 self.derivatives.append((buffer.array, instance.derivative_writer(names, k, buffer.values)))
         self.function = "fmi2SetReal"
+        self._weights: dict[tuple, tuple[float, ...]] = {}  # sample pattern -> mean_weights
+        self._groups = [(False, [(j, int(src)) for j, (src, f) in enumerate(zip(sources, fresh)) if not f]),
+                        (True, [(j, int(src)) for j, (src, f) in enumerate(zip(sources, fresh)) if f])]
 
     def coefficients(self, fresh: np.ndarray) -> np.ndarray:
         """(order+1, n) Taylor coefficients at t of the inputs (zero rows beyond the samples' degree)."""
@@ -107,9 +123,8 @@ class ExtrapolatedFeed:
         return result
 
     def __call__(self) -> int:
-        fresh = self.fresh | self.history.all_fresh
-        c = self.coefficients(fresh)
         if self.interpolates:
+            c = self.coefficients(self.fresh | self.history.all_fresh)
             self.inputs.array[:] = c[0]
             self.function = "fmi2SetReal"
             if (status := self.write()) > _LAST_GOOD:
@@ -122,8 +137,32 @@ class ExtrapolatedFeed:
                 if (status := write()) > _LAST_GOOD:
                     return status
             return Status.OK
-        powers = self.history.h ** np.arange(len(c)) / np.arange(1, len(c) + 1)  # mean of tau**k over [0, h]
-        self.inputs.array[:] = powers @ c
+        return self._write_means()
+
+    def _write_means(self) -> int:
+        """Each input the mean of its polynomial over the step: a weighted sum of its samples, the
+        weights cached per sample pattern (fixed steps repeat one). Plain floats: this runs every
+        step, and the numpy route costs ~20x more."""
+        history, inputs = self.history, self.inputs.values
+        for is_fresh, group in self._groups:
+            if not group:
+                continue
+            is_fresh = is_fresh or history.all_fresh
+            count = min(self.order + 1 - is_fresh, len(history.sample_lists))
+            pattern = history.pattern[len(history.pattern) - count:] + ((1.0,) if is_fresh else ())
+            weights = self._weights.get(pattern)
+            if weights is None:
+                if len(self._weights) > 256:  # variable steps: patterns need not repeat
+                    self._weights.clear()
+                weights = self._weights[pattern] = mean_weights(pattern)
+            rows = list(history.sample_lists)[len(history.sample_lists) - count:]
+            if is_fresh:
+                rows.append(history.array.tolist())
+            for j, source in group:
+                value = 0.0
+                for w, row in zip(weights, rows):
+                    value += w * row[source]
+                inputs[j] = value
         self.function = "fmi2SetReal"
         return self.write()
 
