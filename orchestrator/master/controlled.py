@@ -46,22 +46,19 @@ class Saved:
     def __init__(self, instances: list, values: np.ndarray, history: History):
         self.instances, self.values, self.history = instances, values, history
         self.states, self.copy = [None] * len(instances), values.copy()
-        self.times, self.samples = [], []
+        self.past = history.saved()
 
     def save(self) -> None:
         for i, instance in enumerate(self.instances):
             self.states[i] = instance.get_state(self.states[i])
         self.copy[:] = self.values
-        self.times, self.samples = list(self.history.times), list(self.history.samples)
+        self.past = self.history.saved()
 
     def restore(self) -> None:
         for instance, state in zip(self.instances, self.states):
             instance.set_state(state)
         self.values[:] = self.copy
-        self.history.times.clear()
-        self.history.times.extend(self.times)
-        self.history.samples.clear()
-        self.history.samples.extend(self.samples)
+        self.history.restore(self.past)
 
     def free(self) -> None:
         for instance, state in zip(self.instances, self.states):

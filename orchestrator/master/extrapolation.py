@@ -78,6 +78,15 @@ class History:
         # the sample times in steps of h from t, rounded so that fixed steps repeat one pattern
         self.pattern = tuple(round((time - t) / h, 9) for time in self.times)
 
+    def saved(self) -> tuple[list, ...]:
+        """Everything a rolled-back step must find again (see `restore`)."""
+        return list(self.times), list(self.samples), list(self.sample_lists)
+
+    def restore(self, saved: tuple[list, ...]) -> None:
+        for kept, items in zip((self.times, self.samples, self.sample_lists), saved, strict=True):
+            kept.clear()
+            kept.extend(items)
+
     def local_times(self, count: int) -> np.ndarray:
         """The newest `count` sample times relative to the newest."""
         times = list(self.times)[len(self.times) - count:]

@@ -87,3 +87,22 @@ def test_control_settings_are_checked(c_fmus, tmp_path, settings, problem):
     with pytest.raises(ScenarioError) as caught:
         scenario(tmp_path, coupled(c_fmus), LINKS, stop=1.0, step=0.01, settings=settings)
     assert [p.split(": ", 1)[1] for p in caught.value.problems] == [problem]
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_extrapolated_inputs_of_an_fmu_that_holds_them_are_rolled_back_with_the_step(c_fmus, tmp_path, order):
+    """Accumulator (x = 1 + integral of u) holds its input: it gets the step mean of the input
+    polynomial from the history's samples, which a rejected or doubled step must restore with
+    the FMU states (the halves once read stale samples, and with extrapolation 2 the estimate left
+    [true / 3, 10 true]). x1' = -x1 + x2 (LinearSystem), x2' = x1, x0 = (1, 1)."""
+    a = np.array([[-1.0, 1.0], [1.0, 0.0]])
+    components = {"p": (c_fmus["LinearSystem"], {"a": -1.0, "b": 1.0, "x_start": 1.0}),
+                  "acc": (c_fmus["Accumulator"], {})}
+    for tolerance in (1e-4, 1e-6):
+        result = run(scenario(tmp_path, components, ("p.y -> acc.u", "acc.x -> p.u"), stop=2.0, step=0.01,
+                              interval=0.1, record=["p.y", "acc.x"],
+                              settings={"extrapolation": order, "tolerance": tolerance}))
+        exact = np.array([expm(a * t) @ np.array([1.0, 1.0]) for t in result.time])
+        for k, name in enumerate(("p.y", "acc.x")):
+            true = float(np.max(np.abs(result[name] - exact[:, k])))
+            assert result.error_estimate[name] / 10 <= true <= 3 * result.error_estimate[name], (tolerance, name)
