@@ -129,8 +129,11 @@ def main() -> None:
     for figure, file in suite["figures"].items():
         path = SUITE.parent / file
         text = tomllib.loads(path.read_text())
-        scenarios = ([load_sweep(path).variant_scenario(v) for v in load_sweep(path).variants]
-                     if "vary" in text else [load_scenario(path)])
+        if "vary" in text:
+            sweep = load_sweep(path)
+            scenarios = [sweep.variant_scenario(v) for v in sweep.variants]
+        else:
+            scenarios = [load_scenario(path)]
         cpu = steps = 0
         for scenario in scenarios:
             seconds, n = variant_floor(scenario, args.sample)

@@ -39,7 +39,6 @@ def register_parameters(slave, parameters) -> None:
                                      description=description))
 
 
-
 # fmi2GetReal/fmi2SetReal by attribute name, for a block's class body (`get_real = get_real_by_name`):
 # pythonfmu's own go through a lambda and an isinstance check per variable, half the Python time of
 # a call, and these calls come every step. Every variable of our blocks is a plain attribute of the

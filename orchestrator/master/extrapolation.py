@@ -61,8 +61,7 @@ class History:
     def __init__(self, array: np.ndarray, order: int):
         self.array = array
         self.times: deque[float] = deque(maxlen=order + 2)
-        self.samples: deque[np.ndarray] = deque(maxlen=order + 2)
-        self.sample_lists: deque[list[float]] = deque(maxlen=order + 2)  # the same as floats (the fast path)
+        self.samples: deque[list[float]] = deque(maxlen=order + 2)  # as floats: the held-input path reads them
         self.pattern: tuple[float, ...] = ()
         self.h = 0.0
         self.all_fresh = False  # the first step's corrector: every source's new value is known
@@ -73,17 +72,16 @@ class History:
         self.h = h
         if not self.times or self.times[-1] != t:
             self.times.append(t)
-            self.samples.append(self.array.copy())
-            self.sample_lists.append(self.array.tolist())
+            self.samples.append(self.array.tolist())
         # the sample times in steps of h from t, rounded so that fixed steps repeat one pattern
         self.pattern = tuple(round((time - t) / h, 9) for time in self.times)
 
     def saved(self) -> tuple[list, ...]:
         """Everything a rolled-back step must find again (see `restore`)."""
-        return list(self.times), list(self.samples), list(self.sample_lists)
+        return list(self.times), list(self.samples)
 
     def restore(self, saved: tuple[list, ...]) -> None:
-        for kept, items in zip((self.times, self.samples, self.sample_lists), saved, strict=True):
+        for kept, items in zip((self.times, self.samples), saved, strict=True):
             kept.clear()
             kept.extend(items)
 
@@ -123,7 +121,7 @@ class ExtrapolatedFeed:
                 continue
             sources = self.sources[chosen]
             count = min(order + 1 - is_fresh, len(samples))
-            values = [sample[sources] for sample in list(samples)[len(samples) - count:]]
+            values = [np.asarray(sample)[sources] for sample in list(samples)[len(samples) - count:]]
             times = self.history.local_times(count)
             if is_fresh:
                 values.append(self.history.array[sources])
@@ -157,14 +155,14 @@ class ExtrapolatedFeed:
             if not group:
                 continue
             is_fresh = is_fresh or history.all_fresh
-            count = min(self.order + 1 - is_fresh, len(history.sample_lists))
+            count = min(self.order + 1 - is_fresh, len(history.samples))
             pattern = history.pattern[len(history.pattern) - count:] + ((1.0,) if is_fresh else ())
             weights = self._weights.get(pattern)
             if weights is None:
                 if len(self._weights) > 256:  # variable steps: patterns need not repeat
                     self._weights.clear()
                 weights = self._weights[pattern] = mean_weights(pattern)
-            rows = list(history.sample_lists)[len(history.sample_lists) - count:]
+            rows = list(history.samples)[len(history.samples) - count:]
             if is_fresh:
                 rows.append(history.array.tolist())
             for j, source in group:
