@@ -13,6 +13,10 @@ NS = {
     "ar": "urn:antiresonance-swimmer-cosim:ssp-annotations:1",  # our annotation's elements
 }
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
+# Experiment keys of this master that no SSP or OSP element expresses: kept as attributes of our
+# annotation's ar:CoSimulation (name -> type), so a round trip keeps them; other tools ignore them.
+MASTER_SETTINGS = {"extrapolation": int, "tolerance": float, "min_step": float, "max_step": float,
+                   "loop_tolerance": float, "max_iterations": int}
 
 
 def qualified(prefix: str, tag: str) -> str:

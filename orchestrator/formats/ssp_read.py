@@ -23,7 +23,7 @@ from ..model.problems import Problem, ProblemList
 from ..model.scenario import Connection
 from ..model.spec import ComponentSpec, ConnectionSpec, ExperimentSpec, LineMap, RecordSpec, ScenarioSpec
 from .ssp_archive import unpack_ssp
-from .ssp_names import COSIM_ANNOTATION, FMU_TYPE, NS, OSP_ANNOTATION, SSD_NAME
+from .ssp_names import COSIM_ANNOTATION, FMU_TYPE, MASTER_SETTINGS, NS, OSP_ANNOTATION, SSD_NAME
 
 SCHEMA_DIR = Path(fmpy.ssp.__file__).parent / "schema"  # the normative SSP 1.0 XSDs
 _PARSER = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
@@ -248,6 +248,9 @@ class _SsdReader:
         values["step"] = self.number(cosim, "step")
         if cosim.get("algorithm"):
             values["algorithm"] = cosim.get("algorithm")
+        for name, kind in MASTER_SETTINGS.items():
+            if cosim.get(name) is not None:
+                values[name] = self.number(cosim, name) if kind is float else self.integer(cosim, name)
         node = cosim.find("ar:Record", NS)
         if node is None:
             return RecordSpec()
@@ -260,6 +263,14 @@ class _SsdReader:
                 variables.append(variable.get("name") or "")
         interval = self.number(node, "interval") if node.get("interval") is not None else None
         return RecordSpec(tuple(variables) if variables is not None else None, interval)
+
+    def integer(self, node, attribute: str) -> int | None:
+        text = node.get(attribute)
+        try:
+            return int(text)
+        except ValueError:
+            self.problem(node, f"{attribute} = {text[:40]!r} is not an integer")
+            return None
 
     def number(self, node, attribute: str, default: float | None = None) -> float | None:
         text = node.get(attribute)

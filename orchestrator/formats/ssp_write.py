@@ -4,7 +4,9 @@ The SSD carries components with typed connectors, connections, inline ParameterB
 value the scenario sets, and a DefaultExperiment whose annotations give the communication step
 twice: as libcosim's `com.opensimulationplatform` FixedStepAlgorithm (so `cosim run` and
 `CosimExecution.from_ssp_file` need no step argument) and in our own `org.antiresonance.cosim`,
-which also keeps the algorithm and what to record, so that scenario -> SSP -> scenario is lossless.
+which also keeps the algorithm, what to record and the settings only this master honours
+(extrapolation, step-size control, algebraic loops: ssp_names.MASTER_SETTINGS), so that scenario ->
+SSP -> scenario is lossless.
 libcosim parses the SSD with literal prefixes ("ssd:", "ssc:", "ssv:", "osp:"): use exactly those.
 """
 
@@ -20,8 +22,8 @@ from lxml import etree
 
 from ..errors import UserError
 from ..files import atomic_write
-from ..model.scenario import Component, Scenario
-from .ssp_names import COSIM_ANNOTATION, FMU_TYPE, NS, OSP_ANNOTATION, SSD_NAME, TYPES, qualified
+from ..model.scenario import Component, Experiment, Scenario
+from .ssp_names import COSIM_ANNOTATION, FMU_TYPE, MASTER_SETTINGS, NS, OSP_ANNOTATION, SSD_NAME, TYPES, qualified
 
 # FMI 2 causality -> SSP connector kind; other causalities (local, independent) get no connector.
 _KIND_OF_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter",
@@ -154,6 +156,14 @@ def _format_value(kind: str, value: Any) -> str:
     return _xml_text(str(value))
 
 
+def master_only_settings(experiment: Experiment) -> dict[str, Any]:
+    """The experiment's MASTER_SETTINGS that differ from their defaults: what only this master
+    honours (another tool running the archive takes fixed steps with inputs held)."""
+    defaults = Experiment(start=0.0, stop=1.0, step=1.0)
+    return {name: kind(getattr(experiment, name)) for name, kind in MASTER_SETTINGS.items()
+            if getattr(experiment, name) != getattr(defaults, name)}
+
+
 def _default_experiment(scenario: Scenario) -> etree._Element:
     experiment = scenario.experiment
     element = etree.Element(qualified("ssd", "DefaultExperiment"), startTime=repr(float(experiment.start)),
@@ -165,6 +175,8 @@ def _default_experiment(scenario: Scenario) -> etree._Element:
     ours = etree.SubElement(annotations, qualified("ssc", "Annotation"), type=COSIM_ANNOTATION)
     cosim = etree.SubElement(ours, qualified("ar", "CoSimulation"), step=repr(float(experiment.step)),
                              algorithm=experiment.algorithm)
+    for name, value in master_only_settings(experiment).items():
+        cosim.set(name, repr(value))
     record = etree.SubElement(cosim, qualified("ar", "Record"), all="true" if scenario.record is None else "false")
     if scenario.record_interval is not None:
         record.set("interval", repr(float(scenario.record_interval)))

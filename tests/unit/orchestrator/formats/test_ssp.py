@@ -174,6 +174,41 @@ def test_export_command_writes_the_archive(every_kind, tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.ssp"]  # no temporary file left
 
 
+MASTER_ONLY = {"extrapolation": 2, "tolerance": 1e-4, "min_step": 1e-5, "max_step": 0.01, "loop_tolerance": 1e-8,
+               "max_iterations": 20}
+
+
+def test_settings_only_this_master_honours_survive_the_round_trip_and_the_export_says_so(every_kind, tmp_path,
+                                                                                         capsys):
+    settings = "".join(f"{key} = {value!r}\n" for key, value in MASTER_ONLY.items())
+    path = tmp_path / "controlled.toml"
+    path.write_text(every_kind.read_text().replace('algorithm = "jacobi"\n', f'algorithm = "jacobi"\n{settings}'))
+    original = load_scenario(path)
+    assert {key: getattr(original.experiment, key) for key in MASTER_ONLY} == MASTER_ONLY
+    archive = write_ssp(original, tmp_path / "controlled.ssp")
+    assert_same_scenario(load_scenario(archive), original)
+
+    assert main(["export", str(path), "--ssp", str(tmp_path / "again.ssp")]) == 0
+    note = capsys.readouterr().out.splitlines()[-1]
+    assert note.startswith("note: ") and all(f"{key} = " in note for key in MASTER_ONLY)
+    assert main(["export", str(every_kind), "--ssp", str(tmp_path / "plain.ssp")]) == 0
+    assert "note:" not in capsys.readouterr().out  # fixed steps, held inputs: nothing another tool would miss
+
+
+def test_a_master_setting_in_the_annotation_that_is_not_an_integer_is_named(every_kind, tmp_path):
+    path = tmp_path / "controlled.toml"
+    text = every_kind.read_text()
+    path.write_text(text.replace('algorithm = "jacobi"\n', 'algorithm = "jacobi"\nextrapolation = 1\n'))
+    folder = tmp_path / "unpacked"
+    with zipfile.ZipFile(write_ssp(load_scenario(path), tmp_path / "c.ssp")) as zf:
+        zf.extractall(folder)
+    ssd = folder / "SystemStructure.ssd"
+    ssd.write_text(ssd.read_text().replace('extrapolation="1"', 'extrapolation="one"'))
+    with pytest.raises(ScenarioError) as caught:
+        load_scenario(folder)
+    assert any("extrapolation = 'one' is not an integer" in p for p in caught.value.problems)
+
+
 def one_error_line(capsys) -> str:
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
