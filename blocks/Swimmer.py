@@ -3,7 +3,7 @@ and position of the centre of mass out. Starts at rest and straight. One mass pa
 (m1, m2, m3), as Fig. 6 perturbs them.
 
 The slave logic is `swimmer_slave` (shared with Swimmer4 and Swimmer5): `LinkChain` built at
-initialization, `Rk4Integrator` substepping each communication step (<= 1 ms).
+initialization, `Rk4Integrator` substepping each communication step (<= 0.2 / its fastest rate, at most 5 ms).
 """
 
 from pythonfmu import Fmi2Slave

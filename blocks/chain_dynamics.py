@@ -103,6 +103,14 @@ class LinkChain:
         self._fuse_rhs()
 
     # ---- time domain -------------------------------------------------------------------
+
+    def fastest_rate(self) -> float:
+        """Largest |eigenvalue| (1/s) of the dynamics linearised at rest, by central differences."""
+        x0 = self.rest_state()
+        jacobian = np.empty((len(x0), len(x0)))
+        for i, dx in enumerate(np.eye(len(x0)) * 1e-7):
+            jacobian[:, i] = (self.rhs(x0 + dx, 0.0) - self.rhs(x0 - dx, 0.0)) / 2e-7
+        return float(np.abs(np.linalg.eigvals(jacobian)).max())
     @property
     def state_size(self) -> int:
         return 2 * self.n + 4
@@ -281,14 +289,16 @@ def rk4_step_source(chain: LinkChain) -> str:
 class Rk4Integrator:
     """Fixed-step classical RK4 with the torque held over each communication step.
 
-    Substeps never exceed max_substep, so any communication step is integrated accurately. The
+    Substeps never exceed max_substep, so any communication step is integrated accurately: by
+    default 0.2 / the chain's fastest rate (RK4's local error there ~ 0.2**5 / 120 = 3e-6 of that
+    mode, the slower ones far less), at most 5 ms. The
     step itself is generated code (`rk4_step_source`); `advance_values` works on tuples of floats
     (the FMU keeps its state so), `advance` on numpy arrays.
     """
 
-    def __init__(self, chain: LinkChain, max_substep: float = 1e-3):
+    def __init__(self, chain: LinkChain, max_substep: float | None = None):
         self.chain = chain
-        self.max_substep = max_substep
+        self.max_substep = max_substep or min(5e-3, 0.2 / chain.fastest_rate())
         namespace: dict = {}
         exec(compile(rk4_step_source(chain), f"<rk4 step of a {chain.n}-link chain>", "exec"), namespace)
         self._rk4_step = namespace["rk4_step"]

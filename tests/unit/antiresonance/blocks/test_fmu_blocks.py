@@ -168,7 +168,8 @@ def test_swimmer_integrates_a_long_communication_step_accurately(open_slave):
     sol = solve_ivp(lambda s, x: chain.rhs(x, u), (0.0, t[-1]), chain.rest_state(), method="DOP853",
                     rtol=1e-11, atol=1e-14, t_eval=t)
     expected = np.column_stack([sol.y[0] - sol.y[1], sol.y[2 * chain.n], sol.y[2 * chain.n + 2]])
-    np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-9)
+    # RK4 substeps of 0.2 / the fastest rate (5 ms): ~1e-6 relative after 2 s; a held input done wrong is >1e-3
+    np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-9)
 
 
 # ---- n-link swimmers: the plain model's RK4, step for step ----------------------------------------
