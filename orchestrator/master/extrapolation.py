@@ -34,7 +34,18 @@ _LAST_GOOD = Status.WARNING
 def mean_weights(times: tuple[float, ...]) -> tuple[float, ...]:
     """Weights w with  mean of P over [0, 1] = sum_i w_i y_i  for the polynomial P through the
     samples (times[i], y_i) (times in steps, relative to the step's start): the means of the Lagrange
-    basis polynomials."""
+    basis polynomials. Up to three samples (extrapolation <= 2) in closed form on floats: under
+    step-size control every step has a pattern of its own, and numpy costs ~10 us a call."""
+    if len(times) == 1:
+        return (1.0,)
+    if len(times) == 2:
+        a, b = times
+        return ((0.5 - b) / (a - b), (0.5 - a) / (b - a))
+    if len(times) == 3:
+        def mean(i, j, k):  # of (tau - t_j)(tau - t_k) / ((t_i - t_j)(t_i - t_k)) over [0, 1]
+            tj, tk = times[j], times[k]
+            return (1 / 3 - (tj + tk) / 2 + tj * tk) / ((times[i] - tj) * (times[i] - tk))
+        return (mean(0, 1, 2), mean(1, 0, 2), mean(2, 0, 1))
     basis = taylor_coefficients(np.array(times), np.eye(len(times)))  # column i: the basis polynomial L_i
     return tuple((basis.T @ (1.0 / np.arange(1, len(times) + 1))).tolist())
 
@@ -62,9 +73,12 @@ class History:
         self.array = array
         self.times: deque[float] = deque(maxlen=order + 2)
         self.samples: deque[list[float]] = deque(maxlen=order + 2)  # as floats: the held-input path reads them
+        self.rows: list[list[float]] = []  # the samples as a list, oldest first
         self.pattern: tuple[float, ...] = ()
         self.h = 0.0
         self.all_fresh = False  # the first step's corrector: every source's new value is known
+        self._weights: dict[tuple, tuple[float, ...]] = {}  # sample pattern -> mean_weights
+        self._step_weights: dict[tuple[int, bool], tuple[float, ...]] = {}  # this step's, by (count, fresh)
 
     def push(self, t: float, h: float) -> None:
         """The values at t, where a step of length h starts; a step retried from t (after a
@@ -73,8 +87,25 @@ class History:
         if not self.times or self.times[-1] != t:
             self.times.append(t)
             self.samples.append(self.array.tolist())
-        # the sample times in steps of h from t, rounded so that fixed steps repeat one pattern
-        self.pattern = tuple(round((time - t) / h, 9) for time in self.times)
+        self.rows = list(self.samples)
+        # the sample times in steps of h from t, in integer units of 1e-9 steps so that fixed steps
+        # repeat one pattern (round to an int: round(x, 9) costs 1.8 us a step)
+        self.pattern = tuple([round((time - t) / h * 1e9) for time in self.times])
+        self._step_weights.clear()
+
+    def weights(self, count: int, fresh: bool) -> tuple[float, ...]:
+        """mean_weights of the newest `count` samples (and the new value at t+h if `fresh`) for
+        this step: computed once per step for all feeds, and once per pattern (fixed steps repeat one)."""
+        found = self._step_weights.get((count, fresh))
+        if found is None:
+            pattern = self.pattern[len(self.pattern) - count:] + ((1_000_000_000,) if fresh else ())
+            found = self._weights.get(pattern)
+            if found is None:
+                if len(self._weights) > 256:  # variable steps: patterns need not repeat
+                    self._weights.clear()
+                found = self._weights[pattern] = mean_weights(tuple(p * 1e-9 for p in pattern))
+            self._step_weights[(count, fresh)] = found
+        return found
 
     def saved(self) -> tuple[list, ...]:
         """Everything a rolled-back step must find again (see `restore`)."""
@@ -107,9 +138,9 @@ class ExtrapolatedFeed:
                 buffer = TypedBuffer("Real", len(names))
                 self.derivatives.append((buffer.array, instance.derivative_writer(names, k, buffer.values)))
         self.function = "fmi2SetReal"
-        self._weights: dict[tuple, tuple[float, ...]] = {}  # sample pattern -> mean_weights
-        self._groups = [(False, [(j, int(src)) for j, (src, f) in enumerate(zip(sources, fresh)) if not f]),
-                        (True, [(j, int(src)) for j, (src, f) in enumerate(zip(sources, fresh)) if f])]
+        pairs = [(j, int(src), bool(f)) for j, (src, f) in enumerate(zip(sources, fresh))]
+        self._groups = [(is_fresh, group) for is_fresh in (False, True)  # the non-empty ones
+                        if (group := [(j, src) for j, src, f in pairs if f == is_fresh])]
 
     def coefficients(self, fresh: np.ndarray) -> np.ndarray:
         """(order+1, n) Taylor coefficients at t of the inputs (zero rows beyond the samples' degree)."""
@@ -147,22 +178,15 @@ class ExtrapolatedFeed:
         return self._write_means()
 
     def _write_means(self) -> int:
-        """Each input the mean of its polynomial over the step: a weighted sum of its samples, the
-        weights cached per sample pattern (fixed steps repeat one). Plain floats: this runs every
-        step, and the numpy route costs ~20x more."""
-        history, inputs = self.history, self.inputs.values
+        """Each input the mean of its polynomial over the step: a weighted sum of its samples
+        (History.weights). Plain floats: this runs every step, and the numpy route costs ~20x more."""
+        history, inputs, order = self.history, self.inputs.values, self.order
+        samples = history.rows
         for is_fresh, group in self._groups:
-            if not group:
-                continue
             is_fresh = is_fresh or history.all_fresh
-            count = min(self.order + 1 - is_fresh, len(history.samples))
-            pattern = history.pattern[len(history.pattern) - count:] + ((1.0,) if is_fresh else ())
-            weights = self._weights.get(pattern)
-            if weights is None:
-                if len(self._weights) > 256:  # variable steps: patterns need not repeat
-                    self._weights.clear()
-                weights = self._weights[pattern] = mean_weights(pattern)
-            rows = list(history.samples)[len(history.samples) - count:]
+            count = min(order + 1 - is_fresh, len(samples))
+            weights = history.weights(count, is_fresh)
+            rows = samples[len(samples) - count:]
             if is_fresh:
                 rows.append(history.array.tolist())
             for j, source in group:

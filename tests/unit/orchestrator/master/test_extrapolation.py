@@ -35,7 +35,8 @@ def test_the_mean_of_the_input_polynomial_over_a_step_has_the_adams_weights():
     for times, expected in cases.items():
         np.testing.assert_allclose(mean_weights(times), expected, rtol=1e-12, atol=1e-15)
     # unequal steps (step control): the weights still integrate every polynomial of their degree exactly
-    times = (-2.5, -0.75, 0.0, 1.0)
-    for degree in range(4):
-        exact = 1.0 / (degree + 1)  # mean of tau**degree over [0, 1]
-        assert abs(sum(w * t**degree for w, t in zip(mean_weights(times), times)) - exact) < 1e-12
+    # (two and three samples in closed form, four by divided differences)
+    for times in ((-2.5, 0.0), (-0.4, 1.0), (-2.5, -0.75, 0.0), (-1.3, 0.0, 1.0), (-2.5, -0.75, 0.0, 1.0)):
+        for degree in range(len(times)):
+            exact = 1.0 / (degree + 1)  # mean of tau**degree over [0, 1]
+            assert abs(sum(w * t**degree for w, t in zip(mean_weights(times), times)) - exact) < 1e-12
