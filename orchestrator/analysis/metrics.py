@@ -194,13 +194,31 @@ def periodicity(time, signal, window: float | None = None) -> Periodicity:
     periods = np.diff(up)
     x = x - np.mean(x)
     bounds = np.searchsorted(t, up)
-    peaks = np.array([np.max(x[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
+    peaks = np.array([_peak(t, x, a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
     half_range = 0.5 * (np.max(x) - np.min(x))
     return Periodicity(
         periods.size,
         float((periods.max() - periods.min()) / periods.mean()),
         float((peaks.max() - peaks.min()) / half_range),
     )
+
+
+def _peak(t: np.ndarray, x: np.ndarray, a: int, b: int) -> float:
+    """The largest value of x over rows a..b-1, refined by the parabola through the largest row and
+    its neighbours: sampled rows miss a peak by up to 1 - cos(pi / rows per period) (1.6 % at 17
+    rows), so coarse rows alone would make a periodic signal's peaks look uneven."""
+    i = a + int(np.argmax(x[a:b]))
+    if i == 0 or i == len(x) - 1:
+        return float(x[i])
+    (t0, _, t2), (x0, x1, x2) = t[i - 1:i + 2] - t[i], x[i - 1:i + 2]
+    # the parabola through the three rows, in local time s = t - t[i]: x1 + c1 s + c2 s^2
+    d0, d2 = (x0 - x1) / t0, (x2 - x1) / t2
+    c2 = (d2 - d0) / (t2 - t0)
+    c1 = d0 - c2 * t0
+    if c2 >= 0:  # not a maximum (flat or a kink): the row itself
+        return float(x1)
+    s_peak = min(max(-c1 / (2 * c2), t0), t2)  # the vertex, kept between the neighbours
+    return float(x1 + c1 * s_peak + c2 * s_peak ** 2)
 
 
 def is_periodic(time, signal, window: float | None = None, tolerance: float = 0.01, min_cycles: int = 3) -> bool:

@@ -119,3 +119,16 @@ def test_ripple_of_a_swimming_speed():
 def test_bad_inputs_raise_value_errors(call, message):
     with pytest.raises(ValueError, match=message):
         call()
+
+
+def test_a_sine_sampled_coarsely_is_still_periodic():
+    """5.7 Hz sampled every 10 ms (17.5 rows a period, so the rows fall on every phase): the rows'
+    own maxima spread by up to 1 - cos(pi / 17.5) = 1.6 %, the refined peaks by far less."""
+    t = np.arange(0.0, 10.0 + 1e-9, 0.01)
+    x = np.sin(2 * math.pi * 5.7 * t)
+    bounds = np.searchsorted(t, np.arange(0.0, 10.0, 1 / 5.7))
+    raw = [x[a:b].max() for a, b in zip(bounds[:-1], bounds[1:])]
+    assert max(raw) - min(raw) > 0.01  # the rows alone would call it aperiodic
+    p = metrics.periodicity(t, x, window=8.0)
+    assert p.peak_spread < 2e-3 and p.period_spread < 2e-3
+    assert metrics.is_periodic(t, x, window=8.0)
