@@ -43,8 +43,11 @@ def main(args) -> int:
     scenario = load(args)
     exp = scenario.experiment
     n = len(scenario.connections)
+    inputs = ("", ", linear extrapolation", ", quadratic extrapolation")[int(exp.extrapolation or 0)]
+    steps = (f"{exp.n_steps} steps of {exp.step:g} s" if exp.tolerance is None else
+             f"steps under control from {exp.step:g} s, tolerance {exp.tolerance:g}")
     print(f"ok: {args.scenario}: {len(scenario.components)} components, {n} connection{'s' * (n != 1)}, "
-          f"{exp.n_steps} steps of {exp.step:g} s ({exp.algorithm})")
+          f"{steps} ({exp.algorithm}{inputs})")
     return 0
 
 

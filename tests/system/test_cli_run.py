@@ -112,7 +112,9 @@ def test_bad_set_values_are_refused(built_fmus, capsys, tmp_path, setting, patte
 def test_validate_accepts_a_good_scenario(built_fmus, capsys):
     code, out, err = orchestrator(capsys, "validate", ROOT / "scenarios" / "rio_negative_lag.toml")
     assert code == 0 and err == ""
-    assert "3 components, 3 connections, 40000 steps of 0.001 s (gauss-seidel)" in out
+    assert "3 components, 3 connections, 20000 steps of 0.002 s (gauss-seidel, linear extrapolation)" in out
+    code, out, err = orchestrator(capsys, "validate", ROOT / "scenarios" / "fig2_sine_2hz.toml")
+    assert code == 0 and "2 components, 1 connection, 10000 steps of 0.001 s (gauss-seidel)" in out
 
 
 def probe_scenario(test_fmus, tmp_path: Path, parameters: str) -> Path:

@@ -36,9 +36,11 @@ WINDOW = {"fig2_sine_2hz.toml": 5.0, "rio_negative_lag.toml": 10.0}
 
 
 def jacobi_variant(path: Path):
-    """The scenario with algorithm = "jacobi", recording only plant.phi1 and plant.vx."""
+    """The scenario with algorithm = "jacobi" and inputs held (as libcosim holds them: the export's
+    note says so), recording only plant.phi1 and plant.vx."""
     document = tomllib.loads(path.read_text())
     document["experiment"]["algorithm"] = "jacobi"
+    document["experiment"].pop("extrapolation", None)
     document["record"] = {"variables": [f"plant.{name}" for name in SIGNALS]}
     return parse_scenario(tomli_w.dumps(document), path)
 
