@@ -34,9 +34,13 @@ def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None,
     return validate_scenario(spec, overrides)
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep file and its scenario; a ScenarioError lists every problem."""
-    return validate_sweep(read_sweep_toml(path))
+def load_sweep(path: str | Path, experiment: Mapping[str, Any] | None = None) -> Sweep:
+    """Read and validate a sweep file and its scenario; a ScenarioError lists every problem.
+    `experiment` adds to (and replaces keys of) the sweep file's [experiment] table."""
+    spec = read_sweep_toml(path)
+    if experiment:
+        spec = dataclasses.replace(spec, experiment={**spec.experiment, **experiment})
+    return validate_sweep(spec)
 
 
 def parse_scenario(text: str, path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:

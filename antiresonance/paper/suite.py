@@ -11,22 +11,23 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from orchestrator.loading import load_scenario, load_sweep
 from orchestrator.master import run
 from orchestrator.sweep import run_sweep
 from orchestrator.validate import regrid
 
 from . import section3, section4
 from .claims import Claim, render_report, write_report
+from .numerics import Numerics, described
 
 TITLE = "the paper"
 
 
 def _sweep_rows(name: str, suite: dict, suite_dir: Path, out: Path, quick: bool, workers, progress,
-                notes: list[str]) -> list[dict]:
+                notes: list[str], numerics: Numerics, stepping: list[str]) -> list[dict]:
     """The sweep's rows; a failed variant (e.g. a loop that does not oscillate, so no frequency)
     keeps its row with NaN metrics, and the report lists it."""
-    sweep = load_sweep(suite_dir / suite["figures"][name])
+    sweep = numerics.sweep(suite_dir / suite["figures"][name])
+    stepping.append(described(f"{name} sweep", sweep.scenario))
     if quick and name in suite.get("quick", {}):
         sweep = regrid(sweep, suite["quick"][name])
     summary = run_sweep(sweep, out / name, workers=workers, progress=progress)
@@ -49,9 +50,10 @@ class SuiteOutcome:
 
 
 def reproduce(suite: dict, suite_dir: Path, out: Path, quick: bool = False, workers: int | None = None,
-              progress: bool = True) -> int:
-    """`orchestrator reproduce`: run the suite, print the failures; 0 when every claim passes."""
-    outcome = run_suite(suite, suite_dir, out, quick, workers, progress)
+              progress: bool = True, tolerance: float | None = None) -> int:
+    """`orchestrator reproduce`: run the suite, print the failures; 0 when every claim passes.
+    With `tolerance`, every co-simulation under step-size control at it (paper.numerics)."""
+    outcome = run_suite(suite, suite_dir, out, quick, workers, progress, tolerance)
     failed = [c for c in outcome.claims if not c.passed]
     print(f"{len(outcome.claims) - len(failed)} of {len(outcome.claims)} claims pass; "
           f"wall time {outcome.wall_time_s:.1f} s; report: {outcome.report}")
@@ -61,9 +63,10 @@ def reproduce(suite: dict, suite_dir: Path, out: Path, quick: bool = False, work
 
 
 def run_suite(suite: dict, suite_dir: Path, out: Path, quick: bool = False, workers: int | None = None,
-              progress: bool = True) -> SuiteOutcome:
+              progress: bool = True, tolerance: float | None = None) -> SuiteOutcome:
     """Run the suite into `out` and return every claim with the total wall time."""
     started = time.perf_counter()
+    numerics, stepping = Numerics(tolerance), []
     out.mkdir(parents=True, exist_ok=True)
     timings: list[str] = []
 
@@ -76,9 +79,11 @@ def run_suite(suite: dict, suite_dir: Path, out: Path, quick: bool = False, work
     failures: list[str] = []
 
     def rows(name):
-        return _sweep_rows(name, suite, suite_dir, out, quick, workers, progress, failures)
+        return _sweep_rows(name, suite, suite_dir, out, quick, workers, progress, failures, numerics, stepping)
 
-    fig2_result = timed("Fig. 2 co-simulation", lambda: run(load_scenario(suite_dir / suite["figures"]["fig2"])))
+    fig2 = numerics.scenario(suite_dir / suite["figures"]["fig2"])
+    stepping.append(described("fig2", fig2))
+    fig2_result = timed("Fig. 2 co-simulation", lambda: run(fig2))
     fig2_result.to_csv(out / "fig2_result.csv")
     claims = timed("Fig. 2", section3.fig2, fig2_result, out)
     claims += timed("Fig. 3 (plain model)", section3.fig3, out)
@@ -90,7 +95,7 @@ def run_suite(suite: dict, suite_dir: Path, out: Path, quick: bool = False, work
     claims += timed("Fig. 7 and harmonic balance", section4.fig7, loop_rows, out)
 
     wall = time.perf_counter() - started
-    notes = ["## Wall times", *timings, ""]
+    notes = ["## Wall times", *timings, "", "## Numerics", *stepping, ""]
     if failures:
         notes += ["## Variants without metrics", *failures, ""]
     notes += [

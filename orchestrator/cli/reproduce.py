@@ -1,4 +1,6 @@
-"""`orchestrator reproduce --out DIR [--suite FILE] [--quick]`: run a suite file's entry point.
+"""`orchestrator reproduce --out DIR [--suite FILE] [--quick] [--tolerance TOL]`: run a suite file's
+entry point (with --tolerance, every co-simulation under step-size control at TOL, if the entry
+takes a `tolerance`).
 
 The orchestrator knows no paper: a suite file names a Python entry point `module:function` and
 the files it runs; the function gets the parsed suite, its folder, the output folder and options.
@@ -9,6 +11,7 @@ Without --suite, the suite that an installed distribution registers (entry point
 from __future__ import annotations
 
 import importlib
+import inspect
 from importlib.metadata import entry_points
 from pathlib import Path
 
@@ -24,6 +27,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--quick", action="store_true", help="coarse grids: a few points per figure")
     parser.add_argument("--workers", type=int, default=None, help="worker processes for sweeps (default: all cores)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--tolerance", type=float, default=None,
+                        help="run every co-simulation under step-size control at this relative tolerance")
 
 
 def default_suite() -> Path:
@@ -52,11 +57,18 @@ def load_suite(path: Path):
 def main(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers must be >= 1, got {args.workers}")
+    if args.tolerance is not None and not 0 < args.tolerance < 1:  # (NaN fails this too)
+        raise UserError(f"--tolerance must be a number in (0, 1), got {args.tolerance:g}")
     suite_path = args.suite or default_suite()
     suite, function = load_suite(suite_path)
+    options = {}
+    if args.tolerance is not None:
+        if "tolerance" not in inspect.signature(function).parameters:
+            raise UserError(f"{suite_path}: its entry {suite['entry']!r} takes no tolerance")
+        options["tolerance"] = args.tolerance
     out = output_dir(args.out)
     return function(suite, suite_path.resolve().parent, out, quick=args.quick, workers=args.workers,
-                    progress=not args.no_progress)
+                    progress=not args.no_progress, **options)
 
 
 COMMAND = Command("reproduce", "reproduce a study (the paper by default): figures and DIR/report.md",

@@ -1,4 +1,5 @@
-"""The paper suite on reduced grids (`--quick`), held against the same tolerances as the full run."""
+"""The paper suite on reduced grids (`--quick`), held against the same tolerances as the full run:
+with each file's fixed steps, and with every co-simulation under step-size control at 1e-3."""
 
 import pytest
 
@@ -9,16 +10,17 @@ from orchestrator.cli.reproduce import default_suite, load_suite
 FIGURES = ("fig2_time_response", "fig3_bode", "fig4_acceleration", "fig5_swimming", "fig6_mass", "fig7_rio")
 
 
-@pytest.fixture(scope="module")
-def quick(tmp_path_factory):
+@pytest.fixture(scope="module", params=[None, 1e-3], ids=["fixed steps", "tolerance 1e-3"])
+def quick(tmp_path_factory, request):
     suite, _ = load_suite(default_suite())
     out = tmp_path_factory.mktemp("reproduce")
-    return run_suite(suite, default_suite().parent, out, quick=True, workers=2, progress=False), out
+    return run_suite(suite, default_suite().parent, out, quick=True, workers=2, progress=False,
+                     tolerance=request.param), out, request.param
 
 
 @pytest.mark.parametrize("where", ["Fig. 2", "Fig. 3", "Fig. 4", "Fig. 5", "Fig. 6", "Fig. 7", "§4"])
 def test_claims_of_each_figure_hold(quick, where):
-    outcome, _ = quick
+    outcome, _, _ = quick
     claims = [c for c in outcome.claims if c.where == where]
     assert claims, f"no claim checked for {where}"
     failed = [f"{c.quantity}: here {c.here}, paper {c.paper} ({c.tolerance}, {c.source})"
@@ -27,13 +29,23 @@ def test_claims_of_each_figure_hold(quick, where):
 
 
 def test_report_and_figures_are_written(quick):
-    outcome, out = quick
+    outcome, out, tolerance = quick
     report = (out / "report.md").read_text()
     assert f"{len(outcome.claims)} of {len(outcome.claims)} claims pass" in report
     assert report.count("| pass |") == len(outcome.claims)
     for name in FIGURES:
         png = out / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    # the report says how every co-simulation was stepped, and at which tolerance
+    numerics = report.split("## Numerics")[1].split("##")[0]
+    lines = [line for line in numerics.splitlines() if line.startswith("- ")]
+    assert [line.split(":")[0] for line in lines] == ["- fig2", "- fig5 sweep", "- fig6 sweep", "- fig7_positive sweep",
+                                                      "- fig7_negative sweep", "- fig7_negative_lag sweep"]
+    if tolerance is None:
+        assert "- fig5 sweep: fixed steps of 5 ms, quadratic input extrapolation" in numerics
+        assert "control" not in numerics
+    else:
+        assert all("step-size control at tolerance 0.001" in line for line in lines)
 
 
 def test_reproduce_refuses_a_broken_suite_file(tmp_path, capsys):
@@ -42,3 +54,19 @@ def test_reproduce_refuses_a_broken_suite_file(tmp_path, capsys):
     assert main(["reproduce", "--suite", str(suite), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "suite.toml" in err and "antiresonance.paper.nowhere" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("value", ["0", "1", "nan", "-1e-3"])
+def test_reproduce_refuses_a_tolerance_outside_0_1(tmp_path, capsys, value):
+    assert main(["reproduce", "--quick", f"--tolerance={value}", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --tolerance must be a number in (0, 1)") and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_suite_that_takes_no_tolerance_says_so(tmp_path, capsys):
+    suite = tmp_path / "suite.toml"
+    suite.write_text('entry = "json:dumps"\n')  # a callable with no `tolerance` parameter
+    assert main(["reproduce", "--suite", str(suite), "--tolerance", "1e-3", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "suite.toml" in err and "takes no tolerance" in err and "Traceback" not in err
