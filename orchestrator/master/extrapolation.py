@@ -69,8 +69,10 @@ class History:
     """The exchanged Real values at the last communication points (newest last), and the length
     of the step being taken from the newest one."""
 
-    def __init__(self, array: np.ndarray, order: int):
+    def __init__(self, array: np.ndarray, order: int, fixed: bool = False):
         self.array = array
+        self.fixed = fixed  # fixed steps: once the samples are all there, the pattern never changes
+        self.steady = False
         self.times: deque[float] = deque(maxlen=order + 2)
         self.samples: deque[list[float]] = deque(maxlen=order + 2)  # as floats: the held-input path reads them
         self.rows: list[list[float]] = []  # the samples as a list, oldest first
@@ -84,14 +86,18 @@ class History:
         """The values at t, where a step of length h starts; a step retried from t (after a
         rollback, the values restored) keeps its sample."""
         self.h = h
-        if not self.times or self.times[-1] != t:
-            self.times.append(t)
+        times = self.times
+        if not times or times[-1] != t:
+            times.append(t)
             self.samples.append(self.array.tolist())
         self.rows = list(self.samples)
+        if self.steady:  # fixed steps, every sample there: the pattern and this step's weights stand
+            return
         # the sample times in steps of h from t, in integer units of 1e-9 steps so that fixed steps
         # repeat one pattern (round to an int: round(x, 9) costs 1.8 us a step)
-        self.pattern = tuple([round((time - t) / h * 1e9) for time in self.times])
+        self.pattern = tuple([round((time - t) / h * 1e9) for time in times])
         self._step_weights.clear()
+        self.steady = self.fixed and len(times) == times.maxlen
 
     def weights(self, count: int, fresh: bool) -> tuple[float, ...]:
         """mean_weights of the newest `count` samples (and the new value at t+h if `fresh`) for
@@ -112,6 +118,7 @@ class History:
         return list(self.times), list(self.samples)
 
     def restore(self, saved: tuple[list, ...]) -> None:
+        self.steady = False
         for kept, items in zip((self.times, self.samples), saved, strict=True):
             kept.clear()
             kept.extend(items)

@@ -173,7 +173,7 @@ def _policy(exp, stepped: list, stages: list, solvers: list, exchange: Exchange,
     for solver in solvers:  # members are stepped together, where the first one stands
         position.update(dict.fromkeys((stage[0].name for stage in solver.stages), position[solver.stages[0][0].name]))
     order = int(exp.extrapolation)
-    history = History(exchange.array, order)
+    history = History(exchange.array, order, fixed=exp.tolerance is None)
     stepped = extrapolated(stepped, exchange, connections, history,
                            position if exp.algorithm == "gauss-seidel" else None)
     instances = [stage[0] for stage in stages]
