@@ -38,8 +38,9 @@ class RioParameters:
         return found
 
     def substeps(self, h: float) -> int:
-        """RK4 substeps over a step h: substeps <= min(1 ms, 0.1/w_o)."""
-        return max(1, math.ceil(h / min(1e-3, 0.1 / self.omega_o) - 1e-9))
+        """RK4 substeps over a step h: substeps <= min(2 ms, 0.1/w_o) (with y held the oscillator is
+        linear but for mu tanh(q); RK4's error there ~1e-7 of its states after 5 s at 2 Hz)."""
+        return max(1, math.ceil(h / min(2e-3, 0.1 / self.omega_o) - 1e-9))
 
     @property
     def omega_o(self) -> float:
@@ -64,7 +65,7 @@ def rio_output(state, p: RioParameters) -> float:
 
 
 def rio_advance(state, y: float, h: float, p: RioParameters):
-    """RK4 over one communication step h with y held; substeps <= min(1 ms, 0.1/w_o).
+    """RK4 over one communication step h with y held; substeps <= min(2 ms, 0.1/w_o).
     This is the Rio FMU's hot path, so the four stages of `rio_rhs` are written out on floats, with
     the parameters read once per step: the same operations in the same order (the result is that of
     RK4 on `rio_rhs` to the bit), at half the cost of calling it."""

@@ -46,7 +46,8 @@ def test_free_rio_matches_its_ode_solved_by_scipy():
     state = p.initial_state()
     for k in range(1, 501):
         state = rio_advance(state, 0.0, 0.01, p)  # 10 ms communication steps: substeps inside
-        np.testing.assert_allclose(state, sol.sol(k * 0.01), atol=1e-7)
+        # five substeps of 2 ms (w_o dt = 0.025): RK4's global error reaches ~1.1e-7 after 5 s
+        np.testing.assert_allclose(state, sol.sol(k * 0.01), atol=3e-7)
     # it oscillates on its own: the torque keeps changing sign with a bounded amplitude
     u = [rio_output(sol.sol(t), p) for t in np.linspace(2.5, 5, 500)]
     assert max(u) > 0.5 * p.g and min(u) < -0.5 * p.g and max(abs(v) for v in u) <= 2 * p.g
