@@ -73,6 +73,7 @@ class History:
         self.array = array
         self.fixed = fixed  # fixed steps: once the samples are all there, the pattern never changes
         self.steady = False
+        self.epoch = 0  # changes whenever the pattern may have: what was derived from it is stale
         self.times: deque[float] = deque(maxlen=order + 2)
         self.samples: deque[list[float]] = deque(maxlen=order + 2)  # as floats: the held-input path reads them
         self.rows: list[list[float]] = []  # the samples as a list, oldest first
@@ -97,6 +98,7 @@ class History:
         # repeat one pattern (round to an int: round(x, 9) costs 1.8 us a step)
         self.pattern = tuple([round((time - t) / h * 1e9) for time in times])
         self._step_weights.clear()
+        self.epoch += 1
         self.steady = self.fixed and len(times) == times.maxlen
 
     def weights(self, count: int, fresh: bool) -> tuple[float, ...]:
@@ -119,6 +121,7 @@ class History:
 
     def restore(self, saved: tuple[list, ...]) -> None:
         self.steady = False
+        self.epoch += 1
         for kept, items in zip((self.times, self.samples), saved, strict=True):
             kept.clear()
             kept.extend(items)
@@ -148,6 +151,8 @@ class ExtrapolatedFeed:
         pairs = [(j, int(src), bool(f)) for j, (src, f) in enumerate(zip(sources, fresh))]
         self._groups = [(is_fresh, group) for is_fresh in (False, True)  # the non-empty ones
                         if (group := [(j, src) for j, src, f in pairs if f == is_fresh])]
+        self._plans: list = []
+        self._planned = None  # the history epoch that _plans were made for
 
     def coefficients(self, fresh: np.ndarray) -> np.ndarray:
         """(order+1, n) Taylor coefficients at t of the inputs (zero rows beyond the samples' degree)."""
@@ -182,27 +187,35 @@ class ExtrapolatedFeed:
                 if (status := write()) > _LAST_GOOD:
                     return status
             return Status.OK
-        return self._write_means()
+        return self.write_means()
 
-    def _write_means(self) -> int:
+    def write_means(self) -> int:
         """Each input the mean of its polynomial over the step: a weighted sum of its samples
         (History.weights). Plain floats: this runs every step, and the numpy route costs ~20x more."""
-        history, inputs, order = self.history, self.inputs.values, self.order
-        samples = history.rows
-        for is_fresh, group in self._groups:
-            is_fresh = is_fresh or history.all_fresh
-            count = min(order + 1 - is_fresh, len(samples))
-            weights = history.weights(count, is_fresh)
+        history = self.history
+        if self._planned != history.epoch or history.all_fresh:
+            self._plan(history)
+        samples, inputs, item = history.rows, self.inputs.values, history.array.item
+        for past, new, count, group in self._plans:
             rows = samples[len(samples) - count:]
-            if is_fresh:
-                rows.append(history.array.tolist())
             for j, source in group:
-                value = 0.0
-                for w, row in zip(weights, rows):
+                value = new * item(source) if new else 0.0  # the new value at t+h, where it is known
+                for w, row in zip(past, rows):
                     value += w * row[source]
                 inputs[j] = value
-        self.function = "fmi2SetReal"
         return self.write()
+
+    def _plan(self, history: History) -> None:
+        """Per group of inputs: the weights of its past samples, of the new value (0: not known)
+        and how many past samples; they stand while the history's sample pattern does."""
+        order, plans = self.order, []
+        for is_fresh, group in self._groups:
+            is_fresh = is_fresh or history.all_fresh
+            count = min(order + 1 - is_fresh, len(history.rows))
+            weights = history.weights(count, is_fresh)
+            plans.append((weights[:count], weights[count] if is_fresh else 0.0, count, group))
+        self._plans = plans
+        self._planned = None if history.all_fresh else history.epoch  # the corrector's plan is for one step
 
 
 class Extrapolating:
@@ -248,5 +261,6 @@ def extrapolated(stages: list, exchange: Exchange, connections, history: History
         fresh = [position is not None and position[c.source] < position[instance.name] for c in fed]
         sources = [exchange.index[f"{c.source}.{c.output}"] for c in fed]
         feed = ExtrapolatedFeed(instance, [c.input for c in fed], sources, fresh, history, order)
-        result.append((instance, feed, do_step, read))
+        # a held-input FMU's feed is the bound write_means (one call less a step; it calls fmi2SetReal only)
+        result.append((instance, feed if feed.interpolates else feed.write_means, do_step, read))
     return result
