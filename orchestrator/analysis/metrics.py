@@ -211,6 +211,8 @@ def _peak(t: np.ndarray, x: np.ndarray, a: int, b: int) -> float:
     if i == 0 or i == len(x) - 1:
         return float(x[i])
     (t0, _, t2), (x0, x1, x2) = t[i - 1:i + 2] - t[i], x[i - 1:i + 2]
+    if not t0 < 0 < t2:  # a repeated time (a run's last row at its end time): no parabola
+        return float(x1)
     # the parabola through the three rows, in local time s = t - t[i]: x1 + c1 s + c2 s^2
     d0, d2 = (x0 - x1) / t0, (x2 - x1) / t2
     c2 = (d2 - d0) / (t2 - t0)

@@ -54,6 +54,13 @@ def load_suite(path: Path):
     return suite, function
 
 
+def _takes(function, name: str) -> bool:
+    try:
+        return name in inspect.signature(function).parameters
+    except (TypeError, ValueError):  # no signature to read (a builtin): say no rather than guess
+        return False
+
+
 def main(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers must be >= 1, got {args.workers}")
@@ -63,7 +70,7 @@ def main(args) -> int:
     suite, function = load_suite(suite_path)
     options = {}
     if args.tolerance is not None:
-        if "tolerance" not in inspect.signature(function).parameters:
+        if not _takes(function, "tolerance"):
             raise UserError(f"{suite_path}: its entry {suite['entry']!r} takes no tolerance")
         options["tolerance"] = args.tolerance
     out = output_dir(args.out)

@@ -77,7 +77,7 @@ class History:
         self.times: deque[float] = deque(maxlen=order + 2)
         self.samples: deque[list[float]] = deque(maxlen=order + 2)  # as floats: the held-input path reads them
         self.rows: list[list[float]] = []  # the samples as a list, oldest first
-        self.pattern: tuple[float, ...] = ()
+        self.pattern: tuple[int, ...] = ()  # the sample times from t, in units of 1e-9 steps
         self.h = 0.0
         self.all_fresh = False  # the first step's corrector: every source's new value is known
         self._weights: dict[tuple, tuple[float, ...]] = {}  # sample pattern -> mean_weights

@@ -132,3 +132,6 @@ def test_a_sine_sampled_coarsely_is_still_periodic():
     p = metrics.periodicity(t, x, window=8.0)
     assert p.peak_spread < 2e-3 and p.period_spread < 2e-3
     assert metrics.is_periodic(t, x, window=8.0)
+    # a run ended by an FMU may repeat its last time in a row of its own: no parabola through it
+    t2, x2 = np.append(t, t[-1]), np.append(x, x[-1])
+    assert metrics.periodicity(t2, x2, window=8.0).cycles == p.cycles
