@@ -26,6 +26,7 @@ class Snapshot:
     exchange: np.ndarray  # the exchanged (and recorded) Real values
     rows: np.ndarray  # the rows recorded so far
     numbers: dict[str, tuple[np.ndarray, np.ndarray]]  # Integer, Boolean: (exchanged values, rows so far)
+    history: tuple = ()  # input extrapolation's past samples (History.saved()); () without extrapolation
 
 
 @dataclass(frozen=True)
@@ -46,9 +47,9 @@ class AtBranch:
     """A stepping policy that, before the step after `branch.steps`, sets the branch's values (or,
     for a prefix run, takes the snapshot and ends the run)."""
 
-    def __init__(self, policy, branch: Branch, instances: dict, exchange, recorder, done: int):
+    def __init__(self, policy, branch: Branch, instances: dict, exchange, recorder, done: int, history=None):
         self.policy, self.branch, self.instances = policy, branch, instances
-        self.exchange, self.recorder, self.k = exchange, recorder, done
+        self.exchange, self.recorder, self.k, self.history = exchange, recorder, done, history
 
     def step(self, t: float, h: float):
         self.k += 1
@@ -66,7 +67,7 @@ class AtBranch:
         numbers = {kind: (source.copy(), rows[: recorder.rows].copy())
                    for kind, (source, rows) in recorder.numbers.items()}
         return Snapshot(self.branch.steps, states, self.exchange.array.copy(), recorder.data[: recorder.rows].copy(),
-                        numbers)
+                        numbers, self.history.saved() if self.history is not None else ())
 
 
 def set_values(instances: dict, values: Mapping[str, Any]) -> None:
@@ -78,8 +79,10 @@ def set_values(instances: dict, values: Mapping[str, Any]) -> None:
         instances[name].set_values(changed)
 
 
-def restore(snapshot: Snapshot, instances: dict, exchange, recorder) -> None:
-    """Instances, exchanged values and rows as the prefix run left them at the branch time."""
+def restore(snapshot: Snapshot, instances: dict, exchange, recorder, history=None) -> None:
+    """Instances, exchanged values, rows and extrapolation history as the prefix run left them at
+    the branch time (without the history the first steps after it would extrapolate from fewer
+    samples, and the branched run would not be the plain one)."""
     for name, data in snapshot.states.items():
         instances[name].restore_serialized_state(data)
     exchange.array[:] = snapshot.exchange
@@ -87,3 +90,5 @@ def restore(snapshot: Snapshot, instances: dict, exchange, recorder) -> None:
     for kind, (source, rows) in recorder.numbers.items():
         source[:], rows[: len(snapshot.rows)] = snapshot.numbers[kind]
     recorder.rows = len(snapshot.rows)
+    if history is not None and snapshot.history:
+        history.restore(snapshot.history)

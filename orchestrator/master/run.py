@@ -129,9 +129,9 @@ def _march(scenario: Scenario, policy, history, exchange: Exchange, instances: d
         done = 0
         if branch is not None:
             if branch.snapshot is not None:
-                restore(branch.snapshot, instances, exchange, recorder)
+                restore(branch.snapshot, instances, exchange, recorder, history)
                 done = branch.snapshot.steps
-            policy = AtBranch(policy, branch, instances, exchange, recorder, done)
+            policy = AtBranch(policy, branch, instances, exchange, recorder, done, history)
         if progress is not None:
             progress.start(exp.n_steps)
 

@@ -31,10 +31,13 @@ def branched_and_direct(make, steps: int, values: dict, pool=None):
     return branched, run(make(), branch=Branch(steps, values)), run(make())
 
 
-@pytest.mark.parametrize("reuse", [False, True])
-def test_a_run_from_the_snapshot_is_the_run_that_changes_at_the_branch_time(built_fmus, tmp_path, reuse):
+@pytest.mark.parametrize("reuse, extrapolation", [(False, 0), (True, 0), (False, 2)])
+def test_a_run_from_the_snapshot_is_the_run_that_changes_at_the_branch_time(built_fmus, tmp_path, reuse,
+                                                                           extrapolation):
+    # with extrapolation the snapshot carries the past samples: without them the steps after the
+    # branch would extrapolate from fewer (the branched run was 2e-3 rad off the plain one)
     def make():
-        return parse_scenario(SINE_SWIMMER, tmp_path / "s.toml")
+        return parse_scenario(SINE_SWIMMER + f"extrapolation = {extrapolation}\n", tmp_path / "s.toml")
     pool = InstancePool() if reuse else None
     try:
         if reuse:  # instances kept from a whole run, then restored from the snapshot
