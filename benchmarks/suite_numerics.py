@@ -1,19 +1,21 @@
 """`orchestrator reproduce` as a user runs it (the whole command, full grids), three ways in one run:
 the suite with the numerics it had before issue 12 (every co-simulation at 1 ms with held inputs:
 the baseline), with the numerics it ships (scenarios/: longer steps with input extrapolation), and
-under step-size control (`--tolerance`). Prints each wall time, the claims that pass, and the
-ratios to the baseline.
+under step-size control (`--tolerance`). Each way runs `--repeat` times, the ways interleaved
+(a machine whose speed drifts shifts them alike); printed: each way's best wall time and CPU
+time (the command and its workers), the claims that pass, and the ratios to the baseline's best.
 
 The baseline suite is a copy of scenarios/ with `step = 1e-3` and no `extrapolation` in every
 scenario and sweep file, run by the same code.
 
-    .venv/bin/python benchmarks/suite_numerics.py [--tolerance 1e-3] [--quick]
+    .venv/bin/python benchmarks/suite_numerics.py [--tolerance 1e-3] [--quick] [--repeat 2]
 """
 
 from __future__ import annotations
 
 import argparse
 import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -41,20 +43,27 @@ def held_at_1ms(folder: Path) -> None:
         path.write_text(tomli_w.dumps(document))
 
 
-def reproduce(suite: Path, out: Path, *options: str) -> tuple[float, str]:
-    """(wall seconds, the 'N of M claims pass' words) of the whole command."""
-    started = time.perf_counter()
+def reproduce(suite: Path, out: Path, *options: str) -> tuple[float, float, str]:
+    """(wall seconds, CPU seconds of the command and its workers, the 'N of M claims pass' words)."""
+    started, cpu = time.perf_counter(), _children_cpu()
     done = subprocess.run([str(ORCHESTRATOR), "reproduce", "--suite", str(suite), "--out", str(out),
                            "--no-progress", *options], capture_output=True, text=True)
-    wall = time.perf_counter() - started
+    wall, cpu = time.perf_counter() - started, _children_cpu() - cpu
     found = re.search(r"\d+ of \d+ claims pass", done.stdout)
-    return wall, found.group(0) if found else f"exit {done.returncode}: {done.stderr.strip()[-200:]}"
+    return wall, cpu, found.group(0) if found else f"exit {done.returncode}: {done.stderr.strip()[-200:]}"
+
+
+def _children_cpu() -> float:
+    """User + system CPU of every finished descendant (the pool workers are the command's children)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--tolerance", default="1e-3")
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--repeat", type=int, default=2)
     args = parser.parse_args()
     quick = ["--quick"] if args.quick else []
     with tempfile.TemporaryDirectory() as tmp:
@@ -66,11 +75,16 @@ def main() -> None:
                 ("shipped: the scenarios' steps and extrapolation", ROOT / "scenarios" / "paper_suite.toml", []),
                 (f"under step-size control, --tolerance {args.tolerance}", ROOT / "scenarios" / "paper_suite.toml",
                  ["--tolerance", args.tolerance])]
-        first = None
-        for k, (label, suite, options) in enumerate(runs):
-            wall, claims = reproduce(suite, tmp / f"out{k}", *quick, *options)
-            first = first or wall
-            print(f"{label:<55} {wall:7.1f} s  {claims:<22} {wall / first:5.2f}x the baseline", flush=True)
+        best: dict[str, tuple[float, float, str]] = {}
+        for attempt in range(args.repeat):
+            for k, (label, suite, options) in enumerate(runs):
+                wall, cpu, claims = reproduce(suite, tmp / f"out{attempt}_{k}", *quick, *options)
+                print(f"  ({label}: {wall:.1f} s wall, {cpu:.1f} s CPU)", flush=True)
+                best[label] = min(best.get(label, (wall, cpu, claims)), (wall, cpu, claims))
+        wall0, cpu0, _ = best[runs[0][0]]
+        print(f"{'':<55} {'wall':>8} {'CPU':>8}  {'claims':<22} {'wall, CPU / baseline'}")
+        for label, (wall, cpu, claims) in best.items():
+            print(f"{label:<55} {wall:7.1f}s {cpu:7.1f}s  {claims:<22} {wall / wall0:5.2f}x {cpu / cpu0:5.2f}x")
 
 
 if __name__ == "__main__":
