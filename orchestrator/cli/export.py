@@ -1,5 +1,6 @@
-"""`orchestrator export SCENARIO --ssp FILE.ssp [--set k=v ...]`: the scenario as an SSP 1.0 archive
-that other FMI tools (libcosim, ...) run unchanged. An invalid scenario or an unwritable path
+"""`orchestrator export SCENARIO --ssp FILE.ssp [--set k=v ...] [--stop S] [--step S]`: the scenario
+as an SSP 1.0 archive that other FMI tools (libcosim, ...) run unchanged (--step: a copy with
+another communication step, e.g. shorter for tools that hold their inputs). An invalid scenario or an unwritable path
 fails with one line per problem and leaves no archive behind."""
 
 from __future__ import annotations
@@ -7,13 +8,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from .command import Command, add_set_argument
-from .validate import load
+from .validate import add_experiment_arguments, load
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("scenario", type=Path, help="scenario file (TOML), or an SSP archive or folder")
     parser.add_argument("--ssp", required=True, type=Path, help="the archive to write (e.g. system.ssp)")
     add_set_argument(parser, "set a parameter before exporting")
+    add_experiment_arguments(parser)
 
 
 def main(args) -> int:
@@ -25,7 +27,8 @@ def main(args) -> int:
     if settings := master_only_settings(scenario.experiment):
         listed = ", ".join(f"{name} = {value!r}" for name, value in settings.items())
         print(f"note: {listed}: kept in the archive for this orchestrator only; other FMI tools ignore it "
-              "and run fixed steps with inputs held, so their results will differ")
+              "and run fixed steps with inputs held, so their results will differ (a shorter --step brings "
+              "them closer)")
     return 0
 
 

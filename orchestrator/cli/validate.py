@@ -17,6 +17,10 @@ def add_scenario_arguments(parser) -> None:
                         help="scenario file (TOML), an SSP archive or folder, an FMU to run alone, or (validate "
                              "only) a sweep file")
     add_set_argument(parser, "set a parameter or start value (of an FMU alone: NAME=VALUE)")
+    add_experiment_arguments(parser)
+
+
+def add_experiment_arguments(parser) -> None:
     for key, what in (("start", "start time"), ("stop", "stop time"), ("step", "communication step")):
         parser.add_argument(f"--{key}", type=float, metavar="SECONDS",
                             help=f"{what}, instead of the scenario's or the FMUs' DefaultExperiment")

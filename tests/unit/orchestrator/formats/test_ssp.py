@@ -172,6 +172,12 @@ def test_export_command_writes_the_archive(every_kind, tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
     assert load_scenario(target).components["source"].parameters["f"] == 2.5
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.ssp"]  # no temporary file left
+    # another step (e.g. shorter, for a tool that holds its inputs): in libcosim's element and ours
+    step = load_scenario(every_kind).experiment.step / 2
+    assert main(["export", str(every_kind), "--ssp", str(tmp_path / "half.ssp"), "--step", repr(step)]) == 0
+    assert load_scenario(tmp_path / "half.ssp").experiment.step == step
+    with zipfile.ZipFile(tmp_path / "half.ssp") as archive:
+        assert f'baseStepSize="{step!r}"' in archive.read("SystemStructure.ssd").decode()
 
 
 MASTER_ONLY = {"extrapolation": 2, "tolerance": 1e-4, "min_step": 1e-5, "max_step": 0.01, "loop_tolerance": 1e-8,
