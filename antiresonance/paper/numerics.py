@@ -1,7 +1,7 @@
 """How the paper suite steps its co-simulations, and the report's account of it.
 
-By default each scenario and sweep file says (fixed steps: the sine-driven sweeps at 5 ms with
-quadratic input extrapolation, the RIO loops at 1-2 ms, see the files). With a tolerance
+By default each scenario and sweep file says (fixed steps: the sine-driven sweeps at 1 ms with
+held inputs, the negative-feedback RIO loops at 2 ms with linear extrapolation, see the files). With a tolerance
 (`orchestrator reproduce --tolerance TOL`) every co-simulation runs under step-size control at it,
 the file's step being the first one, and records a row every CONTROLLED_ROWS so that the
 controller may lengthen its steps up to there (steps land on the rows).

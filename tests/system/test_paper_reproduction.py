@@ -42,7 +42,8 @@ def test_report_and_figures_are_written(quick):
     assert [line.split(":")[0] for line in lines] == ["- fig2", "- fig5 sweep", "- fig6 sweep", "- fig7_positive sweep",
                                                       "- fig7_negative sweep", "- fig7_negative_lag sweep"]
     if tolerance is None:
-        assert "- fig5 sweep: fixed steps of 5 ms, quadratic input extrapolation" in numerics
+        assert "- fig5 sweep: fixed steps of 1 ms, held inputs" in numerics
+        assert "- fig7_negative_lag sweep: fixed steps of 2 ms, linear input extrapolation" in numerics
         assert "control" not in numerics
     else:
         assert all("step-size control at tolerance 0.001" in line for line in lines)
