@@ -2,8 +2,9 @@
 
 - hand-written: what a user writes without us: per variant, a plain fmpy FMU2Slave loop (extract,
   instantiate, set the parameters, Gauss-Seidel steps through fmpy's getReal/setReal, one getReal
-  per FMU and step for the recorded outputs) in a 2-process multiprocessing pool, the same metrics
-  computed from the recorded arrays;
+  per FMU and step for the recorded outputs; the linear input extrapolation the Fig. 7 scenario
+  asks for written out by hand) in a 2-process multiprocessing pool, the same metrics computed from
+  the recorded arrays: a second implementation whose metrics must equal ours;
 - ours, 1 worker (in process) and a local pool of 2 (worker start included);
 - ours on a Dask LocalCluster(2) (cluster start excluded).
 
@@ -49,6 +50,7 @@ def plain_job(sweep, variant) -> dict:
             "order": stepping_order(list(scenario.components), scenario.connections),
             "connections": [(c.source, c.output, c.target, c.input) for c in scenario.connections],
             "recorded": scenario.recorded_variables(), "start": exp.start, "step": exp.step, "n": exp.n_steps,
+            "extrapolation": int(exp.extrapolation),
             "metrics": sweep.metrics, "values": {**sweep.constants, **variant.values}}
 
 
@@ -97,6 +99,15 @@ def handwritten_variant(job: dict) -> dict:
         slave.exitInitializationMode()
     data = np.empty((job["n"] + 1, len(job["recorded"]) + 1))
     data[0] = [job["start"], *(v for s, vrs in recorded for v in s.getReal(vrs))]
+    (_extrapolated_loop if job["extrapolation"] else _held_loop)(job, slaves, inputs, recorded, data)
+    for slave, _ in slaves.values():
+        slave.terminate()
+        free_slave(slave)
+    shutil.rmtree(folder, ignore_errors=True)
+    return evaluate_metrics(Result(["time", *job["recorded"]], data), job["metrics"], job["values"])
+
+
+def _held_loop(job: dict, slaves: dict, inputs: dict, recorded: list, data: np.ndarray) -> None:
     h = job["step"]
     for k in range(1, job["n"] + 1):
         t = job["start"] + (k - 1) * h
@@ -106,11 +117,36 @@ def handwritten_variant(job: dict) -> dict:
                 slave.setReal([inp], slaves[s][0].getReal([out]))
             slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
         data[k] = [t + h, *(v for s, vrs in recorded for v in s.getReal(vrs))]
-    for slave, _ in slaves.values():
-        slave.terminate()
-        free_slave(slave)
-    shutil.rmtree(folder, ignore_errors=True)
-    return evaluate_metrics(Result(["time", *job["recorded"]], data), job["metrics"], job["values"])
+
+
+def _extrapolated_loop(job: dict, slaves: dict, inputs: dict, recorded: list, data: np.ndarray) -> None:
+    """The loop with linear input extrapolation, written out as a user would (and independently of
+    the master's History): each input held at the step mean of the line through its source's last
+    two values, or through its value at t and its new one where the source stepped first (the
+    Adams weights; a hold on the first step); the same arithmetic in the same order as the master."""
+    assert job["extrapolation"] == 1, "the hand-written loop extrapolates linearly only"
+    position = {n: i for i, n in enumerate(job["order"])}
+    sources = {(s, out) for ins in inputs.values() for s, out, _ in ins}
+    value = {(s, out): slaves[s][0].getReal([out])[0] for s, out in sources}
+    produced = {n: [(s, out) for s, out in sources if s == n] for n in job["order"]}
+    h, previous = job["step"], None
+    for k in range(1, job["n"] + 1):
+        t, at_t = job["start"] + (k - 1) * h, dict(value)
+        for n in job["order"]:
+            slave = slaves[n][0]
+            for s, out, inp in inputs[n]:
+                if position[s] < position[n]:  # stepped already: its new value is known
+                    u = 0.5 * value[s, out] + 0.5 * at_t[s, out]
+                elif previous is None:
+                    u = at_t[s, out]
+                else:
+                    u = -0.5 * previous[s, out] + 1.5 * at_t[s, out]
+                slave.setReal([inp], [u])
+            slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            for s, out in produced[n]:
+                value[s, out] = slave.getReal([out])[0]
+        previous = at_t
+        data[k] = [t + h, *(v for s, vrs in recorded for v in s.getReal(vrs))]
 
 
 def handwritten_pool(sweep) -> tuple[float, list[dict]]:
