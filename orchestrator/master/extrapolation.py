@@ -81,7 +81,6 @@ class History:
         self.h = 0.0
         self.all_fresh = False  # the first step's corrector: every source's new value is known
         self._weights: dict[tuple, tuple[float, ...]] = {}  # sample pattern -> mean_weights
-        self._step_weights: dict[tuple[int, bool], tuple[float, ...]] = {}  # this step's, by (count, fresh)
 
     def push(self, t: float, h: float) -> None:
         """The values at t, where a step of length h starts; a step retried from t (after a
@@ -92,27 +91,23 @@ class History:
             times.append(t)
             self.samples.append(self.array.tolist())
         self.rows = list(self.samples)
-        if self.steady:  # fixed steps, every sample there: the pattern and this step's weights stand
+        if self.steady:  # fixed steps, every sample there: the pattern (and what feeds planned on it) stands
             return
         # the sample times in steps of h from t, in integer units of 1e-9 steps so that fixed steps
         # repeat one pattern (round to an int: round(x, 9) costs 1.8 us a step)
         self.pattern = tuple([round((time - t) / h * 1e9) for time in times])
-        self._step_weights.clear()
         self.epoch += 1
         self.steady = self.fixed and len(times) == times.maxlen
 
     def weights(self, count: int, fresh: bool) -> tuple[float, ...]:
         """mean_weights of the newest `count` samples (and the new value at t+h if `fresh`) for
-        this step: computed once per step for all feeds, and once per pattern (fixed steps repeat one)."""
-        found = self._step_weights.get((count, fresh))
+        this step, computed once per pattern (fixed steps repeat one; feeds ask once per epoch)."""
+        pattern = self.pattern[len(self.pattern) - count:] + ((1_000_000_000,) if fresh else ())
+        found = self._weights.get(pattern)
         if found is None:
-            pattern = self.pattern[len(self.pattern) - count:] + ((1_000_000_000,) if fresh else ())
-            found = self._weights.get(pattern)
-            if found is None:
-                if len(self._weights) > 256:  # variable steps: patterns need not repeat
-                    self._weights.clear()
-                found = self._weights[pattern] = mean_weights(tuple(p * 1e-9 for p in pattern))
-            self._step_weights[(count, fresh)] = found
+            if len(self._weights) > 256:  # variable steps: patterns need not repeat
+                self._weights.clear()
+            found = self._weights[pattern] = mean_weights(tuple(p * 1e-9 for p in pattern))
         return found
 
     def saved(self) -> tuple[list, ...]:
