@@ -17,7 +17,11 @@ from .teardown import free_slave
 
 
 def new_instance(name: str, model: ModelInfo) -> Instance:
-    """An instance of the FMU's own FMI version (not yet opened)."""
+    """An instance of the FMU's own FMI version and of the interface it runs (not yet opened)."""
+    if model.model_exchange_run:
+        from .me_instance import new_model_exchange_instance
+
+        return new_model_exchange_instance(name, model)
     if model.fmi3:
         from .fmi3_instance import Fmi3Instance
 

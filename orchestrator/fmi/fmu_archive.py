@@ -8,7 +8,7 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree
 
-from ..model.fmu import UnitInfo
+from ..model.fmu import ModelExchangeInfo, UnitInfo, Variable
 
 MAX_DESCRIPTION_BYTES = 64 * 2**20  # an unpacked modelDescription.xml larger than this is refused
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -94,3 +94,27 @@ def default_experiment_of(experiment) -> dict[str, float]:
         if math.isfinite(value):
             found[key] = value
     return found
+
+
+def model_exchange_of(md) -> ModelExchangeInfo | None:
+    """The <ModelExchange> interface of an fmpy ModelDescription (either version), or None."""
+    me = md.modelExchange
+    if me is None:
+        return None
+    states = [unknown.variable.derivative for unknown in md.derivatives]
+    names = tuple(element for state in states if state is not None
+                  for element in _element_names(state.name, tuple(state.shape or ())))
+    count = sum(math.prod(tuple(u.variable.shape or ())) for u in md.derivatives)
+    indicators = md.numberOfEventIndicators
+    if str(md.fmiVersion).startswith("3"):
+        indicators = sum(math.prod(tuple(u.variable.shape or ())) for u in md.eventIndicators)
+    can_get_set = bool(me.canGetAndSetFMUstate)
+    return ModelExchangeInfo(me.modelIdentifier or "", count, int(indicators or 0),
+                             needs_completed_integrator_step=bool(me.needsCompletedIntegratorStep),
+                             can_get_set_state=can_get_set,
+                             can_serialize_state=can_get_set and bool(me.canSerializeFMUstate),
+                             state_names=names)
+
+
+def _element_names(name: str, shape: tuple[int, ...]) -> list[str]:
+    return Variable(name, 0, "Float64", "local", "continuous", "", None, shape=shape).element_names()

@@ -11,7 +11,15 @@ from fmpy import read_model_description
 from fmpy.util import auto_interval
 
 from ..model.fmu import ModelInfo, Variable
-from .fmu_archive import ModelFileError, check_archive, default_experiment_of, file_key, stated_version, units_of
+from .fmu_archive import (
+    ModelFileError,
+    check_archive,
+    default_experiment_of,
+    file_key,
+    model_exchange_of,
+    stated_version,
+    units_of,
+)
 
 __all__ = ["ModelFileError", "binary_problem", "fmpy_output_interval", "read_model_info"]
 
@@ -62,7 +70,8 @@ def _read_model_info(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
                      model_exchange=md.modelExchange is not None, binaries=binaries,
                      setup_tolerance=experiment.get("tolerance"), fmi_version=str(md.fmiVersion),
                      interfaces=interfaces,
-                     max_output_derivative_order=int(cs.maxOutputDerivativeOrder or 0) if cs else 0)
+                     max_output_derivative_order=int(cs.maxOutputDerivativeOrder or 0) if cs else 0,
+                     me=model_exchange_of(md))
 
 
 def fmpy_output_interval(span: float) -> float:

@@ -10,6 +10,7 @@ per kind of deviation.
 from __future__ import annotations
 
 import functools
+import math
 import os
 import re
 import zipfile
@@ -22,7 +23,7 @@ from lxml import etree
 
 from ..errors import UserError
 from ..model.fmu import ModelInfo, Variable
-from .fmu_archive import ModelFileError, check_archive, default_experiment_of, file_key, units_of
+from .fmu_archive import ModelFileError, check_archive, default_experiment_of, file_key, model_exchange_of, units_of
 
 FMI3_TYPES = ("Float32", "Float64", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64",
               "Boolean", "String", "Binary", "Enumeration", "Clock")
@@ -84,7 +85,16 @@ def _read_model_info3(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
         provides_intermediate_update=bool(cs and cs.providesIntermediateUpdate),
         might_return_early=bool(cs and cs.mightReturnEarlyFromDoStep),
         max_output_derivative_order=int(cs.maxOutputDerivativeOrder or 0) if cs else 0,
-        deviations=schema_deviations(root))
+        fixed_internal_step=_positive(cs.fixedInternalStepSize) if cs else None, deviations=schema_deviations(root), me=model_exchange_of(md))
+
+
+def _positive(text) -> float | None:
+    """A positive finite number as written, else None (an attribute a master may ignore)."""
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        return None
+    return value if math.isfinite(value) and value > 0 else None
 
 
 def _variable(v, bounds: tuple[str | None, str | None]) -> Variable:
@@ -165,10 +175,10 @@ def schema_deviations(root) -> tuple[str, ...]:
 
 def unsupported_feature(model: ModelInfo) -> str | None:
     """Why this orchestrator cannot co-simulate the FMU, naming the feature, or None."""
-    if not model.co_simulation:
+    if not model.co_simulation and model.me is None:
         if "ScheduledExecution" in model.interfaces:
             return f"{model.path.name}: clocks (Scheduled Execution) are not supported"
-        return f"{model.path.name}: no Co-Simulation interface (Model Exchange FMUs are not supported)"
+        return f"{model.path.name}: neither a Co-Simulation nor a Model Exchange interface"
     clocked = [v.name for v in model.variables.values() if v.type == "Clock" or v.clocks]
     if clocked:
         return f"{model.path.name}: clocks ({', '.join(clocked[:5])}{', ...' if len(clocked) > 5 else ''}) " \

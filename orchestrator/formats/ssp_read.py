@@ -122,8 +122,17 @@ class _SsdReader:
                     self.lines[("components", name, "parameters", variable)] = line
             parameters |= self.our_parameters(node, name)
             components[name] = ComponentSpec(name, str(self.resolve(node.get("source"), node)), parameters,
-                                             self.component_tolerance(node, name))
+                                             self.component_tolerance(node, name), self.implementation(node, name))
         return components
+
+    def implementation(self, node, name: str) -> Any:
+        """The kind the SSD's `implementation` names (SSP 1.0: ModelExchange, CoSimulation, or any:
+        None, chosen by the validator), or the text as written for the validator to refuse."""
+        written = node.get("implementation")
+        if written is None or written == "any":
+            return None
+        self.lines[("components", name, "kind")] = node.sourceline
+        return {"ModelExchange": "model-exchange", "CoSimulation": "co-simulation"}.get(written, written)
 
     def component_tolerance(self, node, name: str) -> Any:
         """The fmi2SetupExperiment tolerance our annotation of the component gives (a number, or

@@ -135,6 +135,8 @@ def _enumeration_name(component: Component, variable, enumerations: dict[str, tu
 
 def _component_element(component: Component, source: str, enumerations: dict[str, tuple]) -> etree._Element:
     element = etree.Element(qualified("ssd", "Component"), name=component.name, type=FMU_TYPE, source=source)
+    if component.model.model_exchange_run:  # the SSP 1.0 attribute: the FMU's kind this component runs
+        element.set("implementation", "ModelExchange")
     connectors = etree.SubElement(element, qualified("ssd", "Connectors"))
     for v in component.model.variables.values():
         if v.causality in _KIND_OF_CAUSALITY and v.type in SSP_KIND:

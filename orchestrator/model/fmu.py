@@ -7,6 +7,7 @@ version's names: FMI 2's Real, Integer, ...; FMI 3's Float64, Int8, ..., Binary,
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
@@ -61,6 +62,19 @@ class UnitInfo:
 
 
 @dataclass(frozen=True)
+class ModelExchangeInfo:
+    """An FMU's <ModelExchange> interface: what the master's integrator needs of it."""
+
+    model_identifier: str
+    continuous_states: int  # ModelStructure/Derivatives
+    event_indicators: int  # FMI 2: numberOfEventIndicators; FMI 3: ModelStructure/EventIndicator
+    needs_completed_integrator_step: bool = True  # FMI 2: not completedIntegratorStepNotNeeded
+    can_get_set_state: bool = False
+    can_serialize_state: bool = False
+    state_names: tuple[str, ...] = ()  # the continuous states, in the order of fmi2GetContinuousStates
+
+
+@dataclass(frozen=True)
 class ModelInfo:
     """The parts of an FMU's modelDescription.xml that validation and the master use."""
 
@@ -89,11 +103,29 @@ class ModelInfo:
     provides_intermediate_update: bool = False
     might_return_early: bool = False  # mightReturnEarlyFromDoStep
     max_output_derivative_order: int = 0
+    fixed_internal_step: float | None = None  # FMI 3 CoSimulation fixedInternalStepSize
     deviations: tuple[str, ...] = ()  # where modelDescription.xml departs from the FMI 3.0 schema
+    me: ModelExchangeInfo | None = None  # its <ModelExchange> interface, if it has one
+    interface: str = "CoSimulation"  # what it runs as: "CoSimulation", or "ModelExchange" (as_model_exchange)
 
     @property
     def fmi3(self) -> bool:
         return self.fmi_version.startswith("3")
+
+    @property
+    def model_exchange_run(self) -> bool:
+        return self.interface == "ModelExchange"
+
+    def as_model_exchange(self) -> ModelInfo:
+        """This FMU run through its Model Exchange interface, integrated by the master: the
+        capabilities the master sees are its integrator's (any step, interpolated inputs up to order
+        2, rollback and serialization where the ME interface has FMU states)."""
+        assert self.me is not None, f"{self.path.name}: no <ModelExchange> element"
+        return dataclasses.replace(
+            self, interface="ModelExchange", model_identifier=self.me.model_identifier,
+            can_get_set_state=self.me.can_get_set_state, can_serialize_state=self.me.can_serialize_state,
+            can_interpolate_inputs=True, can_vary_step=True, has_event_mode=False,
+            provides_intermediate_update=False, might_return_early=False, max_output_derivative_order=0)
 
     def with_causality(self, *causalities: str) -> list[str]:
         return [v.name for v in self.variables.values() if v.causality in causalities]

@@ -1,7 +1,7 @@
 """The one list of each kind of key a scenario or sweep file may hold, and what can be set."""
 
 SCENARIO_KEYS = ("description", "connections", "components", "experiment", "record")
-COMPONENT_KEYS = ("fmu", "parameters", "tolerance")
+COMPONENT_KEYS = ("fmu", "parameters", "tolerance", "kind")
 EXPERIMENT_KEYS = ("start", "stop", "step", "algorithm", "loop_tolerance", "max_iterations", "extrapolation",
                    "tolerance", "min_step", "max_step")
 RECORD_KEYS = ("variables", "interval")

@@ -37,6 +37,7 @@ class ComponentSpec:
     fmu: str  # as written: a path relative to the scenario's folder, absolute, or @library/Name.fmu
     parameters: dict[str, Any]  # name -> value as written (parameters and start values)
     tolerance: Any = None  # as written: its fmi2SetupExperiment tolerance; None: not given
+    kind: Any = None  # as written: "co-simulation" or "model-exchange"; None: chosen (validate.interface)
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,8 @@ DefaultExperiments give: those of `fmpy.simulate_fmu`, so that `orchestrator run
 `fmpy simulate X.fmu` runs. Start 0; stop start + 1; communication step fmpy's output interval for
 the run (`auto_interval`: 500 to 1000 steps of 1, 2, 4 or 5 times a power of ten), made a whole
 division of the run where it is none. A DefaultExperiment's stepSize is taken as it is (fmpy
-doubles it until the run has at most 1000 steps: docs/design.md)."""
+doubles it until the run has at most 1000 steps). Without one, an FMI 3 FMU's fixedInternalStepSize
+is the step, doubled as fmpy doubles it, where that divides the run into whole steps."""
 
 from __future__ import annotations
 
@@ -41,6 +42,18 @@ def default_step(span: float) -> tuple[float, str]:
         return interval, f"step {interval:g} s (fmpy's auto_interval: {round(steps)} steps)"
     whole = max(1, round(steps))  # the master runs whole numbers of steps only
     return span / whole, f"step {span / whole:.6g} s (fmpy's auto_interval {interval:g} s, evened to {whole} steps)"
+
+
+def fixed_step_default(span: float, fixed: float) -> float | None:
+    """fmpy's communication step from a fixedInternalStepSize: `fixed`, doubled while the run has
+    more than 1000 steps; None where a step so found does not divide the run into whole steps."""
+    if not (math.isfinite(span) and span > 0 and math.isfinite(fixed) and fixed > 0):
+        return None
+    step = fixed
+    while span / step > 1000:
+        step *= 2
+    steps = span / step
+    return step if abs(steps - round(steps)) <= STEP_TOLERANCE * steps else None
 
 
 def default_note(label: str, chosen: dict[str, str], alone: bool) -> str | None:

@@ -31,7 +31,8 @@ from ..model.units import conversion as unit_conversion
 from ..model.values import suggestion, with_article
 from ..model.variables import check_assignment, connection_type_problem
 from ..model.variables3 import conversion
-from .experiment_defaults import default_note, fill_defaults
+from .experiment_defaults import default_note, fill_defaults, fixed_step_default
+from .interface import run_as
 from .tables import check_table_order, column_targets, timed, with_input_table
 
 
@@ -151,11 +152,13 @@ class _Validator:
         if model.deviations:  # read leniently (model_description3): said, not refused
             self.warnings.append(f"{self._at(*where, 'fmu')}: components.{spec.name}.fmu: {spec.fmu}: its "
                                  f"modelDescription.xml departs from the FMI 3.0 schema: {'; '.join(model.deviations)}")
-        if not model.co_simulation:
-            kind = "a Model Exchange FMU" if model.model_exchange else "neither Co-Simulation nor Model Exchange"
-            self.problem(key, f"{spec.fmu}: {kind} (no <CoSimulation> element); only Co-Simulation FMUs can run",
-                         *where, "fmu")
+        chosen, problem = run_as(model, spec.kind)
+        if chosen is None:
+            at = (*where, "kind") if spec.kind is not None else (*where, "fmu")
+            self.problem(f"components.{spec.name}.kind" if spec.kind is not None else key, f"{spec.fmu}: {problem}",
+                         *at)
             return None
+        model = chosen
         if problem := binary_problem(model):
             self.problem(key, f"{spec.fmu}: {problem}", *where, "fmu")
             return None
@@ -193,6 +196,8 @@ class _Validator:
                 unknown = True
             elif given is not None:
                 times[key], sources[key] = given, "DefaultExperiment"
+        if times["step"] is None and not unknown and (fixed := self.fixed_internal_step(times, components)):
+            times["step"], sources["step"] = fixed, "fixedInternalStepSize"
         if unknown:
             return fallback
         start, stop, step, chosen = fill_defaults(times)
@@ -221,6 +226,25 @@ class _Validator:
         self.problem(f"experiment.{key}", f"not given, and the FMUs' DefaultExperiments disagree ({told}); "
                      f"set it in [experiment]", "experiment", key)
         return False
+
+    def fixed_internal_step(self, times: dict[str, float | None],
+                            components: dict[str, Component]) -> float | None:
+        """The communication step where no DefaultExperiment gives one, from the fixedInternalStepSize
+        the FMI 3 FMUs agree on (experiment_defaults.fixed_step_default), said in a note; None."""
+        given = {name: c.model.fixed_internal_step for name, c in components.items()
+                 if c.model.fixed_internal_step is not None}
+        if len(set(given.values())) != 1:
+            return None
+        fixed = next(iter(given.values()))
+        start = 0.0 if times["start"] is None else times["start"]
+        stop = start + 1.0 if times["stop"] is None else times["stop"]
+        if (step := fixed_step_default(stop - start, fixed)) is None:
+            return None
+        how = f"the fixedInternalStepSize of {', '.join(given)}" if step == fixed else \
+            f"{', '.join(given)}'s fixedInternalStepSize {fixed:g} s doubled to at most 1000 steps"
+        self.notes.append(f"{self.lines.label}: step {step:g} s, {how}, as fmpy simulate takes it "
+                          "(no DefaultExperiment gives a stepSize)")
+        return step
 
     def _reported(self, *path) -> bool:
         """Whether the front end already reported this key (a value it could not read)."""

@@ -92,9 +92,10 @@ def test_feedthrough_loop_and_model_exchange_fmu_are_refused(test_fmus, capsys, 
     code, _, err = orchestrator(capsys, "validate", path)
     assert_refused(code, err, path, 1, r"direct-feedthrough loop a\.y -> b\.u -> b\.y -> a\.u -> a\.y "
                    r"cannot be solved: iterating a step needs the FMU state, and a, b cannot")
-    path = generated_scenario(tmp_path, test_fmus["ModelExchangeOnly"], probe, "")
+    path = generated_scenario(tmp_path, probe, probe, "")
+    path.write_text(path.read_text().replace("[components.b]", 'kind = "model-exchange"\n[components.b]'))
     code, _, err = orchestrator(capsys, "validate", path)
-    assert_refused(code, err, path, 3, r"components\.a\.fmu: .*ModelExchangeOnly\.fmu: a Model Exchange FMU")
+    assert_refused(code, err, path, 4, r"components\.a\.kind: .*OrchTestProbe\.fmu: no <ModelExchange> element")
 
 
 @pytest.mark.parametrize(("setting", "pattern"), [

@@ -39,9 +39,13 @@ def alone(name: str, parameters: dict) -> str:
 def test_every_co_simulation_reference_fmu_validates_alone_with_the_notes_an_fmi2_fmu_gets(name, capsys):
     assert cli.main(["validate", str(fmu(name))]) == 0
     err = capsys.readouterr().err
-    if name in ("Feedthrough", "Resource", "StateSpace", "Roberts"):  # no stepSize in their DefaultExperiment
-        assert err.startswith(f"note: {fmu(name)}: its DefaultExperiment gives no stepSize: step ")
-        assert err.count("\n") == 1
+    if name in ("Feedthrough", "Resource", "StateSpace"):  # no stepSize: their fixedInternalStepSize, as fmpy
+        fixed = {"Feedthrough": "0.1", "Resource": "1", "StateSpace": "1"}[name]
+        assert err == (f"note: {fmu(name)}: step {fixed} s, the fixedInternalStepSize of {name}, as fmpy simulate "
+                       "takes it (no DefaultExperiment gives a stepSize)\n")
+    elif name == "Roberts":  # 1e-3 s does not divide its 1e8 - 1e-5 s run: fmpy's auto_interval
+        assert err == (f"note: {fmu(name)}: its DefaultExperiment gives no stepSize: step 100000 s (fmpy's "
+                       "auto_interval: 1000 steps), as fmpy simulate takes them\n")
     else:
         assert err == ""
 

@@ -91,13 +91,19 @@ def test_not_co_simulation_and_not_an_fmu(test_fmus, tmp_path):
     empty = tmp_path / "Empty.fmu"
     with zipfile.ZipFile(empty, "w") as archive:
         archive.writestr("resources/readme.txt", "no model description")
-    text = two_blocks(test_fmus["ModelExchangeOnly"], empty, "")
+    text = two_blocks(test_fmus["ModelExchangeOnly"], empty, "").replace(
+        '[components.b]', 'kind = "co-simulation"\n[components.b]')
     where = tmp_path / "s.toml"
     assert problems_of(text, where) == [
-        f"{where}:3: components.a.fmu: {test_fmus['ModelExchangeOnly']}: a Model Exchange FMU "
-        "(no <CoSimulation> element); only Co-Simulation FMUs can run",
-        f"{where}:5: components.b.fmu: {empty}: not an FMU (no modelDescription.xml in the archive)",
+        f"{where}:4: components.a.kind: {test_fmus['ModelExchangeOnly']}: no <CoSimulation> element "
+        '(kind = "model-exchange" runs its Model Exchange interface)',
+        f"{where}:6: components.b.fmu: {empty}: not an FMU (no modelDescription.xml in the archive)",
     ]
+    probe = test_fmus["OrchTestProbe"]
+    for kind, problem in (("model-exchange", "no <ModelExchange> element: it runs as Co-Simulation only"),
+                          ("cs", "kind 'cs' is none of 'co-simulation', 'model-exchange'")):
+        text = two_blocks(probe, probe, "").replace("[components.b]", f'kind = "{kind}"\n[components.b]')
+        assert problems_of(text, where) == [f"{where}:4: components.a.kind: {probe}: {problem}"]
 
 
 def test_unconnected_input_is_a_warning_with_its_start_value(test_fmus, tmp_path):
