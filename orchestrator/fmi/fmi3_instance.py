@@ -117,7 +117,7 @@ class Fmi3Instance(Fmi3States):
         neither: open a fresh one."""
         if self._slave is None or self._broken >= Status.ERROR:
             return False
-        self.time, self._initialized, self._ended_at = start, False, None
+        self.time, self._initialized, self._ended_at, self._initializing = start, False, None, False
         self.messages.clear()  # the last run's warnings are not this run's "why"
         if self._raw["fmi3Reset"](self._opened.component) > Status.WARNING:
             self.messages.clear()
@@ -145,6 +145,7 @@ class Fmi3Instance(Fmi3States):
         defined, value = (False, 0.0) if tolerance is None else (True, tolerance)
         self._check("fmi3EnterInitializationMode", self._raw["fmi3EnterInitializationMode"](
             self._opened.component, defined, value, start, True, stop))
+        self._initializing = True
         self._initialized, self._ended_at = True, None
 
     def exit_initialization_mode(self) -> None:
@@ -152,6 +153,7 @@ class Fmi3Instance(Fmi3States):
         goes to step mode."""
         component = self._opened.component
         self._check("fmi3ExitInitializationMode", self._raw["fmi3ExitInitializationMode"](component))
+        self._initializing = False
         if self._event_mode:
             status, function, ended = self._update_discrete_states()
             self._check(function, status)
@@ -334,6 +336,16 @@ class Fmi3Instance(Fmi3States):
         """Refused: FMI 3.0 has no input derivatives (fmi3SetRealInputDerivatives and
         canInterpolateInputs are gone), so an FMI 3 model never has can_interpolate_inputs."""
         raise UserError(f"{self.name}: FMI 3.0 has no input derivatives (inputs {', '.join(names)}, order {order})")
+
+    derivative_getter = "fmi3GetOutputDerivatives"
+
+    def derivative_reader(self, names: list[str], order: int, buffer) -> Callable[[], int]:
+        """A call `() -> status` that reads the `order`-th time derivatives of the scalar Float64
+        outputs `names` into `buffer` (fmi3GetOutputDerivatives; order <= maxOutputDerivativeOrder),
+        once initialization mode is over."""
+        orders = (ctypes.c_int32 * len(names))(*([order] * len(names)))
+        return self._after_initialization(partial(self._raw["fmi3GetOutputDerivatives"], self._opened.component,
+                                                  self._references(names), len(names), orders, buffer, len(names)))
 
     def _kind(self, name: str) -> str:
         return kind_of("3.0", self.model.variables[name].type)

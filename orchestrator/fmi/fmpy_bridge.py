@@ -16,7 +16,7 @@ RAW_FUNCTIONS = ("fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2Exit
                  "fmi2Terminate", "fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger",
                  "fmi2GetBoolean", "fmi2SetBoolean", "fmi2GetString", "fmi2SetString", "fmi2GetBooleanStatus",
                  "fmi2GetRealStatus", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
-                 "fmi2SetRealInputDerivatives", "fmi2Reset")
+                 "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2Reset")
 
 
 class FmpyChanged(RuntimeError):
@@ -48,7 +48,7 @@ RAW_FUNCTIONS3 = ("fmi3InstantiateCoSimulation", "fmi3FreeInstance", "fmi3EnterI
                   "fmi3ExitInitializationMode", "fmi3EnterEventMode", "fmi3UpdateDiscreteStates", "fmi3EnterStepMode",
                   "fmi3Terminate", "fmi3Reset", "fmi3DoStep", "fmi3GetFMUState", "fmi3SetFMUState",
                   "fmi3FreeFMUState", "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState",
-                  "fmi3DeserializeFMUState") + tuple(f"fmi3{verb}{kind}" for kind in _VALUE_TYPES3
+                  "fmi3DeserializeFMUState", "fmi3GetOutputDerivatives") + tuple(f"fmi3{verb}{kind}" for kind in _VALUE_TYPES3
                                                      for verb in ("Get", "Set"))
 
 

@@ -91,7 +91,7 @@ class FmuInstance(InstanceLifecycle):
         first run's). False if the FMU can do neither: open a fresh one."""
         if self._slave is None or self._broken >= Status.ERROR:
             return False
-        self.time, self._initialized = start, False
+        self.time, self._initialized, self._initializing = start, False, False
         self.messages.clear()  # the last run's warnings are not this run's "why"
         if self._raw["fmi2Reset"](self._opened.component) > Status.WARNING:
             self.messages.clear()
@@ -114,10 +114,11 @@ class FmuInstance(InstanceLifecycle):
 
     def enter_initialization_mode(self) -> None:
         self._check("fmi2EnterInitializationMode", self._raw["fmi2EnterInitializationMode"](self._opened.component))
-        self._initialized = True
+        self._initialized = self._initializing = True
 
     def exit_initialization_mode(self) -> None:
         self._check("fmi2ExitInitializationMode", self._raw["fmi2ExitInitializationMode"](self._opened.component))
+        self._initializing = False
 
     def _free(self, slave: FMU2Slave) -> None:
         free_slave(slave)
@@ -200,6 +201,16 @@ class FmuInstance(InstanceLifecycle):
         orders = (ctypes.c_int * len(names))(*([order] * len(names)))
         return partial(self._raw["fmi2SetRealInputDerivatives"], self._opened.component, self._references(names),
                        len(names), orders, buffer)
+
+    derivative_getter = "fmi2GetRealOutputDerivatives"
+
+    def derivative_reader(self, names: list[str], order: int, buffer) -> Callable[[], int]:
+        """A call `() -> status` that reads the `order`-th time derivatives of the Real outputs
+        `names` into `buffer` (fmi2GetRealOutputDerivatives; order <= maxOutputDerivativeOrder),
+        once initialization mode is over."""
+        orders = (ctypes.c_int * len(names))(*([order] * len(names)))
+        return self._after_initialization(partial(self._raw["fmi2GetRealOutputDerivatives"], self._opened.component,
+                                                  self._references(names), len(names), orders, buffer))
 
     # ---- FMU state (rollback of a step) -------------------------------------------------------
     def get_state(self, state: ctypes.c_void_p | None = None) -> ctypes.c_void_p:

@@ -32,6 +32,7 @@ class InstanceLifecycle:
         self._slave: Any = None  # the loaded fmpy slave, between open() and close()
         self._instantiated = False
         self._initialized = False
+        self._initializing = False  # in initialization mode: output derivatives cannot be read yet
         self._broken = Status.OK  # worst status seen (Error/Fatal forbid terminate; Fatal forbids free)
         self._initial_state: ctypes.c_void_p | None = None  # restart's fallback where reset fails
         self.time: float | None = None  # for error messages
@@ -95,3 +96,10 @@ class InstanceLifecycle:
     def _check(self, function: str, status: int, variable: str | None = None) -> None:
         if status > Status.WARNING:
             raise self.failure(function, status, self.time, variable)
+
+    def _after_initialization(self, call: Callable[[], int]) -> Callable[[], int]:
+        """`call`, made a no-op (status OK) in initialization mode: output derivatives are read with
+        the outputs, and FMI allows them only once initialization is over."""
+        def read() -> int:
+            return 0 if self._initializing else call()
+        return read

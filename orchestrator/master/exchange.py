@@ -44,9 +44,17 @@ class Calls:
 class Exchange:
     """`slots[instance.variable]` = (buffer kind, index of its first value); an array variable
     takes `count` consecutive values. `names`/`index`: the Real buffer's values by name (an array's
-    elements as `x[1]`, ...; a scalar by its own name)."""
+    elements as `x[1]`, ...; a scalar by its own name).
 
-    def __init__(self, instances: dict[str, Instance], connections: tuple[Connection, ...], recorded: list[str]):
+    With `rate_order` > 0 (input extrapolation), the Real buffer also holds the time derivatives up
+    to that order of the scalar Real outputs that feed connections, where their FMU gives them
+    (maxOutputDerivativeOrder), read with the outputs: `rates` lists (output's index, indices of
+    its derivatives; only FMUs that give every order are used: a Taylor polynomial of lower degree
+    would cost the extrapolation its order). In the buffer, they are saved and restored with the
+    values they belong to; `all_rated`: every scalar Real output that feeds a connection has them."""
+
+    def __init__(self, instances: dict[str, Instance], connections: tuple[Connection, ...], recorded: list[str],
+                 rate_order: int = 0):
         wanted: dict[str, dict[str, list[str]]] = {name: {kind: [] for kind in ALL_KINDS} for name in instances}
         self.types: dict[str, str] = {}  # instance.variable -> its FMI type
         self.counts: dict[str, int] = {}  # instance.variable -> its number of values
@@ -76,17 +84,32 @@ class Exchange:
                 self.value_names[dotted] = [f"{instance}.{n}" for n in instances[instance].value_names(variable)]
                 if kind == "Real":
                     self.names += self.value_names[dotted]
+        rated = _rated_outputs(instances, connections, self.slots, rate_order)
+        self.rates: list[tuple[int, tuple[int, ...]]] = []
+        rate_slots: dict[str, list[tuple[int, int, list[str]]]] = {}  # instance -> (order, first index, outputs)
+        for instance, (orders, outputs) in rated.items():
+            for k in range(1, orders + 1):
+                rate_slots.setdefault(instance, []).append((k, sizes["Real"], outputs))
+                sizes["Real"] += len(outputs)
+                self.names += [f"{instance}.{name} (d^{k}/dt^{k})" for name in outputs]
+            for j, name in enumerate(outputs):
+                self.rates.append((self.slots[f"{instance}.{name}"][1],
+                                   tuple(first + j for _, first, _ in rate_slots[instance])))
+        self.all_rated = bool(rated) and all(
+            c.output in rated.get(c.source, (0, []))[1] for c in connections
+            if self.slots[f"{c.source}.{c.output}"][0] == "Real" and self.counts[f"{c.source}.{c.output}"] == 1)
         self.index = {name: k for k, name in enumerate(self.names)}
         self.buffers = {kind: TypedBuffer(kind, n) for kind, n in sizes.items() if n or kind == "Real"}
         self.buffer = self.buffers["Real"]
         self.array = numeric(self.buffer)
-        self.readers = self._readers(instances, wanted)
+        self.readers = self._readers(instances, wanted, rate_slots)
         self.groups = {name: input_groups(instances[name], [c for c in connections if c.target == name], self.slots)
                        for name in instances}  # the one plan of each instance's inputs (master.feeds)
         self.feeds: dict[str, Call | None] = {name: held_feed(instances[name], self.groups[name], self.buffers)
                                               for name in instances}
 
-    def _readers(self, instances: dict[str, Instance], wanted: dict[str, dict[str, list[str]]]) -> dict[str, Call]:
+    def _readers(self, instances: dict[str, Instance], wanted: dict[str, dict[str, list[str]]],
+                 rate_slots: dict[str, list[tuple[int, int, list[str]]]]) -> dict[str, Call]:
         readers: dict[str, Call] = {}
         offsets = dict.fromkeys(ALL_KINDS, 0)
         for name, kinds in wanted.items():
@@ -98,6 +121,9 @@ class Exchange:
                     buffer = self.buffers[kind].slice(offsets[kind], count)
                     calls.append((instance.getter_name(kind), instance.reader(kind, variables, buffer)))
                     offsets[kind] += count
+            for order, first, outputs in rate_slots.get(name, ()):
+                buffer = self.buffer.slice(first, len(outputs))
+                calls.append((instance.derivative_getter, instance.derivative_reader(outputs, order, buffer)))
             if calls:
                 readers[name] = calls[0][1] if len(calls) == 1 else Calls(calls)
                 if len(calls) == 1:
@@ -109,3 +135,19 @@ class Exchange:
         bad = np.flatnonzero(~np.isfinite(self.array))
         return self.names[bad[0]] if len(bad) else None
 
+
+
+def _rated_outputs(instances: dict[str, Instance], connections: tuple[Connection, ...],
+                   slots: dict[str, tuple[str, int]], order: int) -> dict[str, tuple[int, list[str]]]:
+    """instance -> (`order`; the scalar Real outputs of it that feed connections), for the
+    instances whose FMU gives output derivatives up to `order`."""
+    rated: dict[str, tuple[int, list[str]]] = {}
+    for c in connections:
+        instance = instances[c.source]
+        orders = order if instance.model.max_output_derivative_order >= order else 0
+        if orders < 1 or slots[f"{c.source}.{c.output}"][0] != "Real" or instance.count(c.output) != 1:
+            continue
+        outputs = rated.setdefault(c.source, (orders, []))[1]
+        if c.output not in outputs:
+            outputs.append(c.output)
+    return rated

@@ -13,6 +13,13 @@ Only instances whose inputs are all Real from Real outputs, and that are not in 
 are extrapolated; the others are held. The polynomial is of the source's values; the connection's
 unit conversion applies to what it gives (master.feeds.Conversions), the derivatives included.
 
+Where the source FMU gives its outputs' time derivatives up to the extrapolation's order
+(maxOutputDerivativeOrder; read with the outputs, master.exchange), the past samples of those
+outputs are those of the FMU's own Taylor polynomial at the newest point, y + y' (t_i - t) +
+y'' (t_i - t)^2 / 2: the polynomial through them is that Taylor polynomial, with no lag from finite
+differences. Where every extrapolated source gives them, the first step has them too (samples
+made up before the start), so it is no hold and needs no corrector.
+
 With order 2 the first step (one sample only, a hold) would cost the order: it is redone once
 from the saved FMU states with every input interpolated through the outputs it gave (so is every
 try of it under step-size control, and the first of its halves).
@@ -73,8 +80,11 @@ class History:
     """The exchanged Real values at the last communication points (newest last), and the length
     of the step being taken from the newest one."""
 
-    def __init__(self, array: np.ndarray, order: int, fixed: bool = False):
+    def __init__(self, array: np.ndarray, order: int, fixed: bool = False,
+                 rates: list[tuple[int, tuple[int, ...]]] | None = None, all_rated: bool = False):
         self.array, self.order = array, order
+        self.rates = rates or []  # (index of an output, indices of its time derivatives 1, 2, ...)
+        self.all_rated = all_rated and bool(self.rates) and order > 0  # every extrapolated source has them
         self.fixed = fixed  # fixed steps: once the samples are all there, the pattern never changes
         self.steady = False
         self.epoch = 0  # changes whenever the pattern may have: what was derived from it is stale
@@ -91,9 +101,15 @@ class History:
         rollback, the values restored) keeps its sample."""
         self.h = h
         times = self.times
+        if not times and self.all_rated:  # the Taylor polynomial's samples before the start
+            for k in range(self.order, 0, -1):
+                times.append(t - k * h)
+                self.samples.append(self.array.tolist())
         if not times or times[-1] != t:
             times.append(t)
             self.samples.append(self.array.tolist())
+        if self.rates and len(times) > 1:
+            self._taylor_samples(t)
         self.rows = list(self.samples)
         if self.steady:  # fixed steps, every sample there: the pattern (and what feeds planned on it) stands
             return
@@ -102,6 +118,21 @@ class History:
         self.pattern = tuple([round((time - t) / h * 1e9) for time in times])
         self.epoch += 1
         self.steady = self.fixed and len(times) == times.maxlen
+
+    def _taylor_samples(self, t: float) -> None:
+        """The past samples of outputs whose derivatives are known: their Taylor polynomial's at t
+        (new lists: saved() histories keep the rows they hold)."""
+        newest = self.samples[-1]
+        for i in range(len(self.samples) - 1):
+            row, dt = list(self.samples[i]), self.times[i] - t
+            for output, derivatives in self.rates:
+                value, power, factorial = newest[output], 1.0, 1.0
+                for k, index in enumerate(derivatives, start=1):
+                    power *= dt
+                    factorial *= k
+                    value += newest[index] * power / factorial
+                row[output] = value
+            self.samples[i] = row
 
     def weights(self, count: int, fresh: bool) -> tuple[float, ...]:
         """mean_weights of the newest `count` samples (and the new value at t+h if `fresh`) for

@@ -103,7 +103,7 @@ def _run(scenario: Scenario, progress, drives: dict, pool: InstancePool | None =
             _stop_if(interrupted, f"while setting up {name}")
             instance.set_values(component.parameters)
             _stop_if(interrupted, f"while setting up {name}")
-        exchange = Exchange(instances, scenario.connections, recorded)
+        exchange = Exchange(instances, scenario.connections, recorded, rate_order=int(exp.extrapolation))
         stages = [Stage(inst, exchange.feeds[name], inst.stepper(), exchange.readers.get(name))
                   for name, inst in instances.items()]
         writers = DriveWriters(instances, drives)
@@ -216,7 +216,8 @@ def _policy(exp: Experiment, stepped: list[Stage], stages: list[Stage], solvers:
         first = position[solver.stages[0].instance.name]
         position.update(dict.fromkeys((stage.instance.name for stage in solver.stages), first))
     order = int(exp.extrapolation)
-    history = History(exchange.array, order, fixed=exp.tolerance is None and not split)
+    history = History(exchange.array, order, fixed=exp.tolerance is None and not split, rates=exchange.rates,
+                      all_rated=exchange.all_rated)
     stepped = extrapolated(stepped, exchange, history, position if algorithm.in_dependency_order else None)
     instances = [stage.instance for stage in stages]
     corrected = instances if order == 2 and all(i.model.can_get_set_state for i in instances) else None
