@@ -3,7 +3,9 @@
 at joint 1, its angle phi1 measured. Both commands run on it from a scenario alone:
 `frequency-response` finds its anti-resonance, `design-cpg` (from that frequency_response.csv)
 makes the RIO + lag loop entrain there. Expected values come from the chain's equations of motion
-in closed form, J phi'' + D phi' + K phi = B tau."""
+in closed form, J phi'' + D phi' + K phi = B tau. The FMI 3.0 build of the same model (InertiaChain3)
+gives the same numbers: design-cpg then couples this project's FMI 2.0 RIO and lag to an FMI 3.0
+plant."""
 
 from __future__ import annotations
 
@@ -35,11 +37,12 @@ def exact_dip() -> float:
                            options={"xatol": 1e-9}).x
 
 
-def test_frequency_response_and_design_cpg_on_a_foreign_inertia_chain(tmp_path, c_fmus, capsys):
+@pytest.mark.parametrize("plant", ["InertiaChain", "InertiaChain3"])  # FMI 2.0 and the same model as FMI 3.0
+def test_frequency_response_and_design_cpg_on_a_foreign_inertia_chain(tmp_path, c_fmus, capsys, plant):
     scenario = tmp_path / "chain.toml"
     scenario.write_text(f"""
 [components.plant]
-fmu = "{c_fmus['InertiaChain'].as_posix()}"
+fmu = "{c_fmus[plant].as_posix()}"
 [experiment]
 start = 0.0
 stop = 1.0

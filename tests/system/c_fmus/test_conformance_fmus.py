@@ -55,7 +55,8 @@ def test_fmutool_finds_no_problem(c_fmus):
     if not fmutool.exists():
         pytest.skip("fmutool (fmu-manipulation-toolbox) is not installed")
     runs = {name: subprocess.Popen([str(fmutool), "-input", str(path), "-check"], stdout=subprocess.PIPE,
-                                   stderr=subprocess.STDOUT, text=True) for name, path in c_fmus.items()}
+                                   stderr=subprocess.STDOUT, text=True) for name, path in c_fmus.items()
+            if name in fmu_names()}  # fmutool checks FMI 2.0
     for name, run in runs.items():
         out, _ = run.communicate(timeout=120)
         assert run.returncode == 0 and "No semantic error" in out, f"{name}: {out}"
@@ -63,7 +64,8 @@ def test_fmutool_finds_no_problem(c_fmus):
 
 def test_binaries_export_every_fmi2_cs_function_and_carry_their_guid(c_fmus, tmp_path):
     nm = shutil.which("nm")
-    for name, fmu in c_fmus.items():
+    for name in fmu_names():  # the FMI 3.0 ones: test_fmi3_fixtures
+        fmu = c_fmus[name]
         guid, identifier = read_description(name)
         with Slave(fmu, tmp_path / name) as s:
             binary = tmp_path / name / "binaries" / "linux64" / f"{identifier}.so"

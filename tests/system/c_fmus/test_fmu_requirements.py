@@ -35,13 +35,14 @@ def variants(counter, tmp_path) -> dict:
                  "attribute 'guid': The attribute 'guid' is not allowed.)"),
         "Fmi1": (fmu_variant(counter, tmp_path / "Fmi1.fmu", xml=version("1.0")),
                  "FMI version 1.0 is not supported (only 2.0 and 3.0)"),
-        "ModelExchange": (fmu_variant(counter, tmp_path / "ModelExchange.fmu",
-                                      xml=lambda text: text.replace("<CoSimulation ", "<ModelExchange ")),
-                          "a Model Exchange FMU (no <CoSimulation> element); only Co-Simulation FMUs can run"),
+        # an FMU with neither interface (a Model Exchange one runs as such: tests/system/test_model_exchange*)
+        "NoInterface": (fmu_variant(counter, tmp_path / "NoInterface.fmu",
+                                    xml=lambda text: text.replace("<CoSimulation ", "<Other ")),
+                        "neither Co-Simulation nor Model Exchange (no <CoSimulation> or <ModelExchange> element)"),
     }
 
 
-@pytest.mark.parametrize("name", ["Windows", "Renamed", "SourceOnly", "Fmi3", "Fmi1", "ModelExchange"])
+@pytest.mark.parametrize("name", ["Windows", "Renamed", "SourceOnly", "Fmi3", "Fmi1", "NoInterface"])
 def test_validate_and_run_refuse_what_run_could_not_load_in_one_line(c_fmus, tmp_path, capsys, name):
     fmu, why = variants(c_fmus["Counter"], tmp_path)[name]
     for command in ("validate", "run"):

@@ -22,7 +22,7 @@ START = {"TypesPassThrough": {"real_in": -1.25, "int_in": 9, "bool_in": True, "e
          "Accumulator": {"x": -2.0, "n": 3, "u": 0.25}}
 
 
-@pytest.mark.parametrize("name", fmu_names())
+@pytest.mark.parametrize("name", fmu_names(None))  # FMI 2.0 and 3.0
 def test_each_fmu_alone_gives_the_rows_of_simulate_fmu(c_fmus, name):
     fmu = c_fmus[name]
     scenario = load_scenario(fmu, START.get(name, {}))
