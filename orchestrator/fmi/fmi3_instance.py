@@ -26,6 +26,7 @@ from ..model.fmu import ModelInfo
 from .buffers import GETTERS3, SETTERS3, kind_of
 from .fmi3_state import Fmi3States
 from .fmpy_bridge import raw_functions3
+from .intermediate_update import IntermediateInputs, intermediate_inputs
 from .log_routing3 import LOG_MESSAGE, register_sink, release_sink
 from .model_description3 import element_names, refuse_unsupported
 from .status import Status
@@ -67,6 +68,7 @@ class Fmi3Instance(Fmi3States):
         self._last_time = ctypes.c_double()
         self._ended_at: float | None = None  # lastSuccessfulTime of a step that ended the simulation
         self.step_function = "fmi3DoStep"  # the call a failed step made (event mode has several)
+        self._intermediate: IntermediateInputs | None = None  # inputs set by intermediate update, if any
 
     @property
     def _opened(self) -> FMU3Slave:
@@ -92,6 +94,8 @@ class Fmi3Instance(Fmi3States):
         except Exception as exc:  # fmpy raises bare Exceptions when the binary does not load
             raise FmiError("load", "failed", self.name, None, str(exc)) from None
         self._raw = raw_functions3(slave)
+        if names := intermediate_inputs(self.model):
+            self._intermediate = IntermediateInputs(names, self._references(names), self._raw["fmi3SetFloat64"])
         self._instantiate(slave)
         if keep_initial_state and self.model.can_get_set_state:
             self._initial_state = ctypes.c_void_p()
@@ -104,11 +108,14 @@ class Fmi3Instance(Fmi3States):
         component = self._raw["fmi3InstantiateCoSimulation"](
             self.name.encode("utf-8"), self.model.guid.encode("utf-8"), resources.encode("utf-8"), False, True,
             self._event_mode, False, (ctypes.c_uint * 0)(), 0, self._environment, LOG_MESSAGE,
-            _NO_INTERMEDIATE_UPDATE)  # visible, loggingOn, eventModeUsed, earlyReturnAllowed, no intermediates
+            self._intermediate.callback if self._intermediate else _NO_INTERMEDIATE_UPDATE)
+        # visible, loggingOn, eventModeUsed, earlyReturnAllowed, no required intermediate variables
         if not component:
             raise FmiError("fmi3InstantiateCoSimulation", "failed", self.name, None,
                            "; ".join(text for _, text in self.messages))
         slave.component = component
+        if self._intermediate is not None:
+            self._intermediate.component = component
         self._instantiated = True
 
     def restart(self, start: float, stop: float, tolerance: float | None) -> bool:
@@ -243,7 +250,10 @@ class Fmi3Instance(Fmi3States):
         return self._bound(GETTERS3, kind, names, buffer)
 
     def writer(self, kind: str, names: list[str], buffer) -> partial:
-        """A call `() -> status` that sets the variables `names` of one buffer kind from `buffer`."""
+        """A call `() -> status` that sets the variables `names` of one buffer kind from `buffer`
+        (for the intermediate-update inputs, also the polynomial's value at the step's start)."""
+        if self._intermediate is not None and kind == "Real" and sorted(names) == sorted(self._intermediate.names):
+            self._intermediate.follow(names, self._references(names), buffer)
         return self._bound(SETTERS3, kind, names, buffer)
 
     def _bound(self, functions: dict[str, str], kind: str, names: list[str], buffer) -> partial:
@@ -273,7 +283,21 @@ class Fmi3Instance(Fmi3States):
                 return after(status, t, h)
             return 0  # fmi3OK
 
-        return step
+        return step if self._intermediate is None else self._with_intermediate_update(step, self._intermediate)
+
+    def _with_intermediate_update(self, step: Callable[[float, float, bool], int],
+                                  intermediate: IntermediateInputs) -> Callable[[float, float, bool], int]:
+        """The stepper of an FMU that calls back for its inputs: the step's start for the input
+        polynomial, and a failed fmi3SetFloat64 in a callback fails the step."""
+        def stepped(t: float, h: float, no_set_prior: bool) -> int:
+            intermediate.begin_step(t)
+            status = step(t, h, no_set_prior)
+            if intermediate.worst > Status.WARNING and status <= Status.WARNING:
+                self.step_function = "fmi3SetFloat64 (intermediate update)"
+                return intermediate.worst
+            return max(status, intermediate.worst)
+
+        return stepped
 
     def _after_step(self, status: int, t: float, h: float) -> int:
         """A step that did not simply succeed: failures, the FMU's request to end, its events.
@@ -332,10 +356,13 @@ class Fmi3Instance(Fmi3States):
                                             "fmi3UpdateDiscreteStates calls"))
         return Status.ERROR, "fmi3UpdateDiscreteStates", False
 
-    def derivative_writer(self, names: list[str], order: int, buffer) -> partial:
-        """Refused: FMI 3.0 has no input derivatives (fmi3SetRealInputDerivatives and
-        canInterpolateInputs are gone), so an FMI 3 model never has can_interpolate_inputs."""
-        raise UserError(f"{self.name}: FMI 3.0 has no input derivatives (inputs {', '.join(names)}, order {order})")
+    def derivative_writer(self, names: list[str], order: int, buffer) -> Callable[[], int]:
+        """FMI 3.0 has no input derivatives (fmi3SetRealInputDerivatives is gone): for an FMU whose
+        inputs are set by intermediate update, the derivatives of their polynomial over the step
+        (intermediate_update); refused for any other."""
+        if self._intermediate is None or names != self._intermediate.names:
+            raise UserError(f"{self.name}: FMI 3.0 has no input derivatives (inputs {', '.join(names)}, order {order})")
+        return self._intermediate.rate_writer(order, buffer)
 
     derivative_getter = "fmi3GetOutputDerivatives"
 

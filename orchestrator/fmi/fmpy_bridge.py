@@ -48,8 +48,8 @@ RAW_FUNCTIONS3 = ("fmi3InstantiateCoSimulation", "fmi3FreeInstance", "fmi3EnterI
                   "fmi3ExitInitializationMode", "fmi3EnterEventMode", "fmi3UpdateDiscreteStates", "fmi3EnterStepMode",
                   "fmi3Terminate", "fmi3Reset", "fmi3DoStep", "fmi3GetFMUState", "fmi3SetFMUState",
                   "fmi3FreeFMUState", "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState",
-                  "fmi3DeserializeFMUState", "fmi3GetOutputDerivatives") + tuple(f"fmi3{verb}{kind}" for kind in _VALUE_TYPES3
-                                                     for verb in ("Get", "Set"))
+                  "fmi3DeserializeFMUState", "fmi3GetOutputDerivatives") + tuple(
+                      f"fmi3{verb}{kind}" for kind in _VALUE_TYPES3 for verb in ("Get", "Set"))
 
 
 def raw_functions3(slave: object) -> Mapping[str, Callable[..., Any]]:

@@ -9,6 +9,7 @@ per kind of deviation.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import os
@@ -24,6 +25,7 @@ from lxml import etree
 from ..errors import UserError
 from ..model.fmu import ModelInfo, Variable
 from .fmu_archive import ModelFileError, check_archive, default_experiment_of, file_key, model_exchange_of, units_of
+from .intermediate_update import intermediate_inputs
 
 FMI3_TYPES = ("Float32", "Float64", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64",
               "Boolean", "String", "Binary", "Enumeration", "Clock")
@@ -55,12 +57,13 @@ def _read_model_info3(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
         raise ModelFileError(f"unreadable modelDescription.xml ({str(exc)[:200]})") from None
     if not str(md.fmiVersion).startswith("3."):
         raise ModelFileError(f"FMI version {md.fmiVersion}, not 3.0")
-    bounds = _bounds(root)
+    bounds, intermediate = _bounds(root), _intermediate_update(root)
     variables: dict[str, Variable] = {}
     for v in md.modelVariables:
         if not v.name:
             raise ModelFileError("a variable without a name in modelDescription.xml")
-        variables[v.name] = _variable(v, bounds.get(v.alias.name if v.alias else v.name, (None, None)))
+        variables[v.name] = _variable(v, bounds.get(v.alias.name if v.alias else v.name, (None, None)),
+                                      v.name in intermediate)
     inputs = frozenset(v.name for v in md.modelVariables if v.causality == "input")
     feedthrough = {}
     for unknown in md.outputs:
@@ -74,18 +77,26 @@ def _read_model_info3(path: Path, _size: int, _mtime_ns: int) -> ModelInfo:
     interfaces = frozenset(name for name, given in (("CoSimulation", cs), ("ModelExchange", me),
                                                     ("ScheduledExecution", se)) if given is not None)
     experiment = default_experiment_of(md.defaultExperiment)
+    model = _model_info(path, md, variables, feedthrough, experiment, interfaces, binaries, root)
+    # inputs set inside the step by intermediate update take the extrapolation's polynomial
+    return dataclasses.replace(model, can_interpolate_inputs=bool(intermediate_inputs(model)))
+
+
+def _model_info(path, md, variables, feedthrough, experiment, interfaces, binaries, root) -> ModelInfo:
+    cs, me = md.coSimulation, md.modelExchange
     return ModelInfo(
         path, md.guid or "", cs.modelIdentifier if cs else "", cs is not None, variables, feedthrough, experiment,
         md.generationTool or "", units_of(md), can_get_set_state=bool(cs and cs.canGetAndSetFMUstate),
         can_serialize_state=bool(cs and cs.canGetAndSetFMUstate and cs.canSerializeFMUstate),
-        can_interpolate_inputs=False,  # FMI 3.0 has no input derivatives (no fmi3SetRealInputDerivatives)
+        can_interpolate_inputs=False,  # no input derivatives in FMI 3.0; intermediate update: read_model_info3
         can_vary_step=bool(cs and cs.canHandleVariableCommunicationStepSize), model_exchange=me is not None,
         binaries=binaries, setup_tolerance=experiment.get("tolerance"), fmi_version=str(md.fmiVersion),
         interfaces=interfaces, has_event_mode=bool(cs and cs.hasEventMode),
         provides_intermediate_update=bool(cs and cs.providesIntermediateUpdate),
         might_return_early=bool(cs and cs.mightReturnEarlyFromDoStep),
         max_output_derivative_order=int(cs.maxOutputDerivativeOrder or 0) if cs else 0,
-        fixed_internal_step=_positive(cs.fixedInternalStepSize) if cs else None, deviations=schema_deviations(root), me=model_exchange_of(md))
+        fixed_internal_step=_positive(cs.fixedInternalStepSize) if cs else None,
+        deviations=schema_deviations(root), me=model_exchange_of(md))
 
 
 def _positive(text) -> float | None:
@@ -97,7 +108,15 @@ def _positive(text) -> float | None:
     return value if math.isfinite(value) and value > 0 else None
 
 
-def _variable(v, bounds: tuple[str | None, str | None]) -> Variable:
+def _intermediate_update(root) -> set[str]:
+    """The variables declared intermediateUpdate="true" (fmpy 0.3 does not read the attribute)."""
+    variables = root.find("ModelVariables")
+    return set() if variables is None else {
+        element.get("name") for element in variables
+        if isinstance(element.tag, str) and element.get("intermediateUpdate") in ("true", "1")}
+
+
+def _variable(v, bounds: tuple[str | None, str | None], intermediate_update: bool = False) -> Variable:
     if v.type not in FMI3_TYPES:
         raise ModelFileError(f"{v.name}: unknown variable type {v.type}")
     declared = v.declaredType
@@ -114,7 +133,7 @@ def _variable(v, bounds: tuple[str | None, str | None]) -> Variable:
                     v.initial if v.causality != "input" else None, minimum, maximum, items,
                     declared.name if declared is not None else None, unit, shape=tuple(v.shape or ()),
                     dimensions=tuple(d.start if d.start is not None else d.variable.name for d in v.dimensions),
-                    clocks=tuple(c.name for c in v.clocks or ()))
+                    clocks=tuple(c.name for c in v.clocks or ()), intermediate_update=intermediate_update)
 
 
 def _check_dimensions(root) -> None:

@@ -34,6 +34,7 @@ class Variable:
     shape: tuple[int, ...] = ()  # () for a scalar; an FMI 3 array's size per dimension (its start sizes)
     dimensions: tuple[int | str, ...] = ()  # per dimension: a fixed size, or the structural parameter giving it
     clocks: tuple[str, ...] = ()  # the FMI 3 Clock variables it is clocked by
+    intermediate_update: bool = False  # FMI 3 intermediateUpdate: settable inside fmi3DoStep's callback
 
     @property
     def count(self) -> int:
