@@ -52,15 +52,18 @@ class GaussSeidel:
 
     in_dependency_order: ClassVar[bool] = True
 
-    def __init__(self, stages: list[Stage]):
+    def __init__(self, stages: list[Stage], may_roll_back: bool = False):
         self.stages = stages
         self._calls = [(s.instance, s.feed, s.do_step, s.read) for s in stages]  # unpacked: the per-step path
+        # fmi2DoStep's noSetFMUStatePriorToCurrentPoint: true only where no step is ever taken back
+        self._no_set_prior = 0 if may_roll_back else 1
 
     def step(self, t: float, h: float) -> Failure | None:
+        no_set_prior = self._no_set_prior
         for instance, feed, do_step, read in self._calls:
             if feed is not None and (status := feed()) > _LAST_GOOD:
                 return Failure(instance, function_of(feed, instance.setter_name("Real")), status)
-            if (status := do_step(t, h, 1)) > _LAST_GOOD:
+            if (status := do_step(t, h, no_set_prior)) > _LAST_GOOD:
                 return Failure(instance, instance.step_function, status)
             if read is not None and (status := read()) > _LAST_GOOD:
                 return Failure(instance, function_of(read, instance.getter_name("Real")), status)
@@ -76,8 +79,9 @@ class Jacobi(GaussSeidel):
         for instance, feed, _, _ in self._calls:
             if feed is not None and (status := feed()) > _LAST_GOOD:
                 return Failure(instance, function_of(feed, instance.setter_name("Real")), status)
+        no_set_prior = self._no_set_prior
         for instance, _, do_step, _ in self._calls:
-            if (status := do_step(t, h, 1)) > _LAST_GOOD:
+            if (status := do_step(t, h, no_set_prior)) > _LAST_GOOD:
                 return Failure(instance, instance.step_function, status)
         for instance, _, _, read in self._calls:
             if read is not None and (status := read()) > _LAST_GOOD:

@@ -3,17 +3,21 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Mapping
-from contextlib import ExitStack
+import os
+from collections.abc import Callable, Mapping
+from contextlib import ExitStack, suppress
+from functools import partial
 
-from ..errors import Interrupted, SimulationStopped
+from ..errors import Interrupted, SimulationStopped, UserError
 from ..fmi import Status, new_instance
 from ..fmi.protocol import Instance
 from ..fmi.reuse import InstancePool
 from ..model.graph import algebraic_loops, stepping_order
 from ..model.scenario import Experiment, Scenario
 from ..results import EndedBy, Result
+from ..run_guard_log import counted, summary
 from ..signals import stop_signals_as_flag
 from . import stops
 from .algebraic_loops import LoopCallFailed, LoopNotConverged, LoopSolver, loop_solvers, with_loops
@@ -30,10 +34,12 @@ from .richardson import with_companion, with_fixed_step_estimate
 from .step_control import RecordGrid, coupling_order
 
 Replay = list[tuple[float, float, bool]]
+OnResult = Callable[[Result], None]
 
 
 def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = None,
-        pool: InstancePool | None = None, *, branch: Branch | None = None, estimate: bool = True) -> Result:
+        pool: InstancePool | None = None, *, branch: Branch | None = None, estimate: bool = True,
+        on_result: OnResult | None = None, watch=None) -> Result:
     """Run the scenario; a run that stops early (an FMU's failure, Ctrl-C in the loop) returns its
     rows so far with `stopped` set; one that an FMU ended (fmi2Terminated) ends normally, with its
     last row at that time and `ended_by` set. Raises FmiError if an FMU cannot be instantiated or
@@ -47,9 +53,15 @@ def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = 
     The result carries an `error_estimate` per recorded Real variable (master.richardson): under
     step-size control always (its rows are those of the controlled run's steps in quarters), with
     fixed steps from a companion run at twice the step unless `estimate` is False (that run costs
-    about half the run again)."""
+    about half the run again).
+
+    `on_result(result)`, if given, is called with the run's own result (before any companion
+    run) while its instances are still alive, with the working directory as it was when the run
+    started: rows written there survive an FMU that crashes while it is freed. `watch`, if given,
+    is told how to build the rows so far (`watch.recording(build)`, build(stop) -> Result) for
+    whoever must end a run that cannot end by itself (orchestrator.run_guard)."""
     drives = checked(scenario, drives)
-    result, steps = _run(scenario, progress, drives, pool, branch)
+    result, steps = _run(scenario, progress, drives, pool, branch, on_result=on_result, watch=watch)
     order = order_of(scenario)
     if steps is not None:
         return with_companion(result, steps.sequence,
@@ -84,26 +96,17 @@ def order_of(scenario: Scenario) -> int:
 
 
 def _run(scenario: Scenario, progress, drives: dict, pool: InstancePool | None = None, branch: Branch | None = None,
-         replay: Replay | None = None, prefix: bool = False) -> tuple[Result, Steps | None]:
+         replay: Replay | None = None, prefix: bool = False, on_result: OnResult | None = None,
+         watch=None) -> tuple[Result, Steps | None]:
     """The run (or, given `replay`, the steps (t, h, on_grid) taken as they are) and its Steps;
     a `prefix` run raises PrefixDone with its Snapshot at the branch time."""
     exp = scenario.experiment
-    algorithm = POLICIES[exp.algorithm]
-    recorded = scenario.recorded_variables()
-    names = list(scenario.components)
-    order = stepping_order(names, scenario.connections) if algorithm.in_dependency_order else names
-    # a time-known signal is stepped after what it feeds: they integrate from its value at t
-    order = [n for n in order if not scenario.components[n].time_known] + \
-        [n for n in order if scenario.components[n].time_known]
+    cwd = _working_directory()
     with stop_signals_as_flag() as interrupted, ExitStack() as cleanup:
-        instances = {}
-        for name in order:
-            component = scenario.components[name]
-            instances[name] = instance = _instance(cleanup, pool, name, component.model, exp)
-            _stop_if(interrupted, f"while setting up {name}")
-            instance.set_values(component.parameters)
-            _stop_if(interrupted, f"while setting up {name}")
-        exchange = Exchange(instances, scenario.connections, recorded, rate_order=int(exp.extrapolation))
+        cleanup.callback(_back_to, cwd)  # last: after an FMU's chdir(), or fmpy's after a library failed to load
+        instances = _set_up(cleanup, pool, scenario, interrupted)
+        exchange = Exchange(instances, scenario.connections, scenario.recorded_variables(),
+                            rate_order=int(exp.extrapolation))
         stages = [Stage(inst, exchange.feeds[name], inst.stepper(), exchange.readers.get(name))
                   for name, inst in instances.items()]
         writers = DriveWriters(instances, drives)
@@ -121,14 +124,55 @@ def _run(scenario: Scenario, progress, drives: dict, pool: InstancePool | None =
         if splits:
             policy = Splitting(policy, splits)
         recorder, row_step, stopped, steps = _march(scenario, policy, history, exchange, instances, solvers,
-                                                    interrupted, progress, replay, branch, prefix)
-        ended_by = stopped if isinstance(stopped, EndedBy) else None
-        stop = stopped if isinstance(stopped, SimulationStopped) else None
-        taken = steps.as_dict() if steps is not None else _fixed_steps(exp, ended_by or stop)
-        result = recorder.result(exchange, exp.start, row_step, stopped=stop, ended_by=ended_by,
-                                 steps=taken,
-                                 loop_iterations={str(solver.loop): solver.total_passes for solver in solvers})
+                                                    interrupted, progress, replay, branch, prefix, watch)
+        result = _result(recorder, exchange, exp, row_step, stopped, steps, solvers, instances)
+        if on_result is not None:
+            _back_to(cwd)
+            on_result(result)
         return result, steps
+
+
+def _set_up(cleanup: ExitStack, pool: InstancePool | None, scenario: Scenario, interrupted: list) -> dict[str, Instance]:
+    """Every instance, in stepping order, opened and its parameters set."""
+    algorithm = POLICIES[scenario.experiment.algorithm]
+    names = list(scenario.components)
+    order = stepping_order(names, scenario.connections) if algorithm.in_dependency_order else names
+    # a time-known signal is stepped after what it feeds: they integrate from its value at t
+    order = [n for n in order if not scenario.components[n].time_known] + \
+        [n for n in order if scenario.components[n].time_known]
+    instances = {}
+    for name in order:
+        component = scenario.components[name]
+        instances[name] = instance = _instance(cleanup, pool, name, component.model, scenario.experiment)
+        _stop_if(interrupted, f"while setting up {name}")
+        instance.set_values(component.parameters)
+        _stop_if(interrupted, f"while setting up {name}")
+    return instances
+
+
+def _result(recorder: Recorder, exchange: Exchange, exp: Experiment, row_step: float, stopped, steps: Steps | None,
+            solvers: list[LoopSolver], instances: dict[str, Instance]) -> Result:
+    """The Result of a run: its rows, how it ended, its steps, and what its FMUs logged (if anything)."""
+    ended_by = stopped if isinstance(stopped, EndedBy) else None
+    stop = stopped if isinstance(stopped, SimulationStopped) else None
+    taken = steps.as_dict() if steps is not None else _fixed_steps(exp, ended_by or stop)
+    result = recorder.result(exchange, exp.start, row_step, stopped=stop, ended_by=ended_by, steps=taken,
+                             loop_iterations={str(solver.loop): solver.total_passes for solver in solvers})
+    logs = {name: log for name, instance in instances.items() if (log := summary(instance)) is not None}
+    return dataclasses.replace(result, fmu_log=logs) if logs else result
+
+
+def _working_directory() -> str | None:
+    try:
+        return os.getcwd()
+    except OSError:  # gone already (fmpy left an earlier run in a deleted folder)
+        return None
+
+
+def _back_to(cwd: str | None) -> None:
+    if cwd is not None:
+        with suppress(OSError):
+            os.chdir(cwd)
 
 
 def _fixed_steps(exp: Experiment, end_by: EndedBy | SimulationStopped | None) -> dict:
@@ -142,11 +186,13 @@ def _instance(cleanup: ExitStack, pool: InstancePool | None, name: str, model, e
     """An instance set up for the experiment, released (or given back to `pool`) by `cleanup`."""
     if pool is None:
         instance = new_instance(name, model)
+        counted(instance)  # what it logs is counted, for a run that succeeds (run_guard_log)
         cleanup.callback(instance.close)
         instance.open(exp.start, exp.stop)
         return instance
     instance = pool.acquire(name, model, exp.start, exp.stop)
     cleanup.callback(pool.release, instance)
+    counted(instance)
     return instance
 
 
@@ -157,48 +203,74 @@ def _stop_if(interrupted: list, when: str) -> None:
 
 def _march(scenario: Scenario, policy: Policy, history: History | None, exchange: Exchange,
            instances: dict[str, Instance], solvers: list[LoopSolver], interrupted: list, progress,
-           replay: Replay | None, branch: Branch | None, prefix: bool):
+           replay: Replay | None, branch: Branch | None, prefix: bool, watch=None):
     """The time loop, fixed, controlled or replayed: (recorder, time between rows (of `every`
     steps when fixed), the stop (SimulationStopped, EndedBy or None), the controller's Steps or None)."""
     exp = scenario.experiment
     if exp.tolerance is None:
-        every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
-        recorder, row_step, steps = Recorder(exchange, exp.n_steps, every), exp.step, None
-        done = 0
-        if branch is not None:
-            if branch.snapshot is not None:
-                restore(branch.snapshot, instances, exchange, recorder, history)
-                done = branch.snapshot.steps
-            policy = AtBranch(policy, branch, instances, exchange, recorder, done, history, prefix)
-        if progress is not None:
-            progress.start(exp.n_steps)
-
-        def march():
-            return time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress,
-                             done)
+        recorder, row_step, steps, march = _fixed(scenario, policy, history, exchange, instances, interrupted,
+                                                  progress, branch, prefix)
     else:
         if branch is not None:
             raise ValueError("a run can branch only with fixed steps (no tolerance)")
         assert history is not None  # a controlled run keeps one (its rollbacks restore it)
         row_step = scenario.record_interval or exp.step
-        rows = RecordGrid(exp.start, exp.stop, row_step).count
-        recorder, steps = Recorder(exchange, rows, 1), Steps()
+        grid = RecordGrid(exp.start, exp.stop, row_step)
+        recorder, steps = _recorder(exchange, grid.count, 1), Steps()
         if progress is not None:
-            progress.start(rows)  # counted in record rows: the number of steps is not known before
+            progress.start(grid.count)  # counted in record rows: the number of steps is not known before
 
         def march():
             if replay is not None:
-                return replay_loop(policy, exchange, recorder, RecordGrid(exp.start, exp.stop, row_step), replay,
-                                   interrupted)
+                return replay_loop(policy, exchange, recorder, grid, replay, interrupted)
             return controlled_loop(policy, exchange, recorder, exp, row_step, list(instances.values()), history,
                                    order_of(scenario), interrupted, steps, progress)
+    if watch is not None:
+        watch.recording(partial(_rows_so_far, recorder, exchange, exp.start, row_step))
     try:
         stopped = march()
     except LoopNotConverged as stop:
         stopped = stops.loop_not_converged(stop)
     except LoopCallFailed as failed:
         stopped = stops.failed(failed.failure, *_step_of(solvers))
+    except MemoryError:  # the rows so far are kept, as for any other stop
+        t = exp.start + max(0, recorder.rows - 1) * recorder.every * row_step
+        stopped = SimulationStopped(f"run stopped at t = {t:g} s: out of memory", time=t, status="out-of-memory")
     return recorder, row_step, stopped, steps
+
+
+def _fixed(scenario: Scenario, policy: Policy, history: History | None, exchange: Exchange,
+           instances: dict[str, Instance], interrupted: list, progress, branch: Branch | None, prefix: bool):
+    """The fixed-step loop's (recorder, time between rows, None, march)."""
+    exp = scenario.experiment
+    every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
+    recorder = _recorder(exchange, exp.n_steps, every)
+    done = 0
+    if branch is not None:
+        if branch.snapshot is not None:
+            restore(branch.snapshot, instances, exchange, recorder, history)
+            done = branch.snapshot.steps
+        policy = AtBranch(policy, branch, instances, exchange, recorder, done, history, prefix)
+    if progress is not None:
+        progress.start(exp.n_steps)
+
+    def march():
+        return time_loop(policy, exchange, recorder, exp.start, exp.step, exp.n_steps, interrupted, progress, done)
+    return recorder, exp.step, None, march
+
+
+def _recorder(exchange: Exchange, n_steps: int, every: int) -> Recorder:
+    try:
+        return Recorder(exchange, n_steps, every)
+    except MemoryError:
+        raise UserError(f"the recorded table ({n_steps // every + 2:.3g} rows of {len(exchange.array)} values) cannot "
+                        "be allocated: out of memory; record fewer variables ([record] variables) or fewer rows "
+                        "(a longer [record] interval)") from None
+
+
+def _rows_so_far(recorder: Recorder, exchange: Exchange, t0: float, row_step: float, stop: SimulationStopped) -> Result:
+    """The rows recorded until now, as the Result of a run that `stop` ended (run_guard)."""
+    return recorder.result(exchange, t0, row_step, stopped=stop, ended_by=None, steps=None, loop_iterations={})
 
 
 def _policy(exp: Experiment, stepped: list[Stage], stages: list[Stage], solvers: list[LoopSolver],
@@ -210,7 +282,7 @@ def _policy(exp: Experiment, stepped: list[Stage], stages: list[Stage], solvers:
     algorithm = POLICIES[exp.algorithm]
     if not exp.extrapolation:
         history = History(exchange.array, 0) if exp.tolerance is not None else None
-        return algorithm(stepped), history
+        return algorithm(stepped, may_roll_back=exp.tolerance is not None), history
     position = {stage.instance.name: k for k, stage in enumerate(stages)}
     for solver in solvers:  # members are stepped together, where the first one stands
         first = position[solver.stages[0].instance.name]
@@ -221,7 +293,8 @@ def _policy(exp: Experiment, stepped: list[Stage], stages: list[Stage], solvers:
     stepped = extrapolated(stepped, exchange, history, position if algorithm.in_dependency_order else None)
     instances = [stage.instance for stage in stages]
     corrected = instances if order == 2 and all(i.model.can_get_set_state for i in instances) else None
-    return Extrapolating(algorithm(stepped), history, corrected), history
+    policy = algorithm(stepped, may_roll_back=exp.tolerance is not None or corrected is not None)
+    return Extrapolating(policy, history, corrected), history
 
 
 def _step_of(solvers: list[LoopSolver]) -> tuple[float, float]:
