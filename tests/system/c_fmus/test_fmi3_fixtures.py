@@ -93,7 +93,7 @@ class Slave3:
 # ---- the build ---------------------------------------------------------------------------------
 def test_build_all_builds_both_versions(c_fmus):
     assert set(fmu_names("3.0")) == set(FMI3) and set(fmu_names(None)) == set(fmu_names()) | set(FMI3)
-    assert set(c_fmus) == set(fmu_names(None))
+    assert set(c_fmus) == set(fmu_names("all"))
     assert build_all(c_fmus["Integrator3"].parent) == c_fmus  # cached
 
 
