@@ -63,6 +63,11 @@ class AtBranch:
         if self.k == self.branch.steps + 1:
             if self.prefix:
                 raise PrefixDone(self.snapshot())
+            # the FMI calls a prefix run makes there: an FMU whose numerics depend on them (a Model
+            # Exchange one restarts its integrator where its state is taken) continues alike
+            for instance in self.instances.values():
+                if instance.model.can_serialize_state:
+                    instance.serialized_state()
             set_values(self.instances, self.branch.values)
         return self.policy.step(t, h)
 

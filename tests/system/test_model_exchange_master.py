@@ -161,3 +161,17 @@ def test_a_branch_from_a_serialized_snapshot_is_the_run_that_branches_itself(tmp
     direct, base = run(make(), branch=Branch(60, values)), run(make(), estimate=False)
     assert branched.stopped is None and np.array_equal(branched.data, direct.data)
     assert np.array_equal(branched.data[:61], base.data[:61]) and not np.array_equal(branched.data, base.data)
+
+
+def test_a_branch_that_leaves_the_model_exchange_component_alone_is_bit_identical_too(tmp_path):
+    """The plain branching run makes the prefix run's FMI calls at the branch (a serialization, where
+    the integrator restarts), so both ways integrate the same steps."""
+    text = (component("osc", REFERENCE[2] / "VanDerPol.fmu") + "[experiment]\nstop = 2.0\nstep = 0.01\n")
+
+    def make():
+        return parse_scenario(text, tmp_path / "osc.toml")
+
+    snapshot = run_prefix(make(), 60)
+    branched = run(make(), branch=Branch(60, {}, snapshot=snapshot))
+    direct = run(make(), branch=Branch(60, {}))
+    assert branched.stopped is None and np.array_equal(branched.data, direct.data)
