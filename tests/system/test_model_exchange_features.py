@@ -1,0 +1,53 @@
+"""Model Exchange components in the master's other features: `frequency-response` on an ME plant
+(LinearSystemME, x' = -x + u: gain 1 / sqrt(1 + w^2) in closed form), and SSP export of a scenario
+whose component runs as ME (the SSD's implementation="ModelExchange", read back to the same kind
+and the same rows)."""
+
+from __future__ import annotations
+
+import csv
+import zipfile
+
+import numpy as np
+import pytest
+from lxml import etree
+
+from orchestrator.cli import main
+from orchestrator.loading import load_scenario
+from orchestrator.master import run
+from tests.fixtures.paths import SHARED
+
+VANDERPOL = SHARED / "reference-fmus-2" / "VanDerPol.fmu"
+
+
+@pytest.mark.slow  # a sine run per frequency and pass, CVode restarted every step (the input varies): ~10 s
+def test_frequency_response_of_a_model_exchange_plant(c_fmus, tmp_path):
+    scenario = tmp_path / "plant.toml"
+    scenario.write_text(f'[components.plant]\nfmu = "{c_fmus["LinearSystemME"].as_posix()}"\ntolerance = 1e-10\n'
+                        "[experiment]\nstop = 1.0\nstep = 1e-2\n")
+    out = tmp_path / "response"
+    assert main(["frequency-response", str(scenario), "--input", "plant.u", "--output", "plant.y", "--out",
+                 str(out), "--band", "0.2:1", "--points", "3", "--amplitude", "1", "--passes", "2",
+                 "--workers", "2"]) == 0
+    with (out / "frequency_response.csv").open(newline="") as source:
+        rows = list(csv.DictReader(source))
+    assert len(rows) == 3
+    for row in rows:
+        w = 2 * np.pi * float(row["frequency_hz"])
+        assert float(row["plant.y.gain"]) == pytest.approx(1 / np.hypot(1.0, w), rel=2e-3)
+
+
+@pytest.mark.skipif(not VANDERPOL.is_file(), reason=f"no Reference FMUs in {SHARED}")
+def test_an_ssp_export_keeps_the_kind_a_component_runs(tmp_path):
+    scenario = tmp_path / "osc.toml"
+    scenario.write_text(f'[components.osc]\nfmu = "{VANDERPOL.as_posix()}"\nkind = "model-exchange"\n'
+                        "[experiment]\nstop = 2.0\nstep = 0.01\n")
+    archive = tmp_path / "osc.ssp"
+    assert main(["export", str(scenario), "--ssp", str(archive)]) == 0
+    with zipfile.ZipFile(archive) as ssp:
+        root = etree.fromstring(ssp.read("SystemStructure.ssd"))
+    (component,) = root.iter("{http://ssp-standard.org/SSP1/SystemStructureDescription}Component")
+    assert component.get("implementation") == "ModelExchange"
+    from_ssp, from_toml = load_scenario(archive), load_scenario(scenario)
+    assert from_ssp.components["osc"].model.model_exchange_run
+    assert np.array_equal(run(from_ssp, estimate=False).data, run(from_toml, estimate=False).data)
