@@ -11,6 +11,11 @@ its states set, where the master's readers read it. As FMI 2.0 (3.2.4) and 3.0 (
   1e-5, as fmpy.simulate_fmu integrates; it also goes to fmi2SetupExperiment /
   fmi3EnterInitializationMode. abstol = reltol * nominals; the largest integrator step is
   (stop - start) / 50, fmpy simulateME's, so that results agree with it.
+- CVode may step past a communication point (never past the next time event or the stop time)
+  and gives the FMU the states there interpolated, as fmpy's CVode does: its steps are its
+  tolerance's, not cut at every point, and the runs agree with fmpy's to a tolerance (a root it
+  finds past the point is reported when a segment reaches it; step events are then taken at the
+  points, as fmpy takes them).
 - CVode goes on across a communication point where nothing changed (the continuous inputs written
   equal the last, none varies over the step, no event, no FMU state taken or set since): a
   restart costs its history, about a tolerance of error each (20 s of VanDerPol in 0.01 s steps:
@@ -95,7 +100,7 @@ class ModelExchange(KeptStates, InstanceLifecycle):
         self._calls: ModelCalls2 | None = None
         self._inputs: InputPolynomials | None = None
         self._continuous: Continuous | None = None
-        self._reltol, self._max_step = DEFAULT_TOLERANCE, float("inf")
+        self._reltol, self._max_step, self._stop = DEFAULT_TOLERANCE, float("inf"), float("inf")
         self._book = Book()
         self._kept: dict[int, Book] = {}  # FMU state object -> what the instance knew then
 
@@ -130,6 +135,7 @@ class ModelExchange(KeptStates, InstanceLifecycle):
         self._free_solver()
         self._reltol = DEFAULT_TOLERANCE if tolerance is None else tolerance
         self._max_step = (stop - start) / MAX_STEP_PARTS if stop > start else float("inf")
+        self._stop = stop
         assert self._calls is not None
         self._inputs = InputPolynomials(self._calls)
         self._kept.clear()
@@ -290,8 +296,10 @@ class ModelExchange(KeptStates, InstanceLifecycle):
             if target != now:
                 book.solver_at = None
             return (Reason.REACHED if continuous.set_point(target, states=False) else Reason.FAILED), target
-        reason, reached = continuous.integrate(now, target, no_set_prior, resume=book.solver_at == now)
-        book.solver_at = reached if reason == Reason.REACHED else None
+        limit = min(self._stop, book.next_event if book.next_event is not None and book.next_event > now
+                    else self._stop)  # how far CVode may step past target: never past an event or the stop
+        reason, reached = continuous.integrate(now, target, no_set_prior, resume=book.solver_at == now, limit=limit)
+        book.solver_at = reached if reason == Reason.REACHED and continuous.resumable else None
         return reason, reached
 
     def _input_event(self, continuous: Continuous, t: float) -> int:

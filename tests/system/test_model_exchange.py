@@ -2,14 +2,13 @@
 kind = "model-exchange", for every Reference FMU with a Model Exchange interface (FMI 2.0 and 3.0),
 against fmpy.simulate_fmu(fmi_type="ModelExchange") on the same grid and the shipped <Model>_out.csv.
 
-fmpy at the run's own tolerance is itself off by up to 45 tolerances (VanDerPol: its CVode runs to
-a largest step of (stop - start) / 50 and interpolates), so "agrees" means: against fmpy at a
-1000 times tighter tolerance (an accurate solution by the same solver), within 10 tolerances of
-the signal's scale, or within 3 times fmpy's own error where even fmpy is further off (the
-unstable StateSpace, BouncingBall's late bounces); against fmpy at the same tolerance, within
-fmpy's error plus 10 tolerances. Integers and Booleans are equal; so are the bounce times to 10
-tolerances of the run; the shipped outputs (fixed-step Co-Simulation results) agree to their own
-error (and ours)."""
+Against fmpy at the same tolerance: within 10 tolerances of the signal's scale (the same CVode,
+stepping past the output points and interpolating back, as fmpy's does; measured at most 0.6).
+Against fmpy at a 1000 times tighter tolerance (an accurate solution by the same solver): within
+10 tolerances, or within 3 times fmpy's own error where even fmpy is further off at the run's
+tolerance (VanDerPol by 45 tolerances, the unstable StateSpace, BouncingBall's late bounces).
+Integers and Booleans are equal; so are the bounce times to 10 tolerances of the run; the shipped
+outputs (fixed-step Co-Simulation results) agree to their own error (and ours)."""
 
 from __future__ import annotations
 
@@ -117,7 +116,8 @@ def test_a_model_exchange_run_agrees_with_fmpys(version, name, tmp_path):
             continue
         fmpy_error, error = scaled(fmpys - best, best), scaled(mine - best, best)
         assert error <= max(10 * tolerance, 3 * fmpy_error), (var.name, error / tolerance, fmpy_error / tolerance)
-        assert scaled(mine - fmpys, best) <= 10 * tolerance + fmpy_error, var.name
+        # the same CVode, stepping as fmpy's does (past a point, interpolated back): measured <= 0.6
+        assert scaled(mine - fmpys, fmpys) <= 10 * tolerance, (var.name, scaled(mine - fmpys, fmpys) / tolerance)
 
 
 def bounces(times: np.ndarray, h: np.ndarray, v: np.ndarray, g: float = 9.81) -> np.ndarray:

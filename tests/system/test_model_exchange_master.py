@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.linalg import expm
 
 from orchestrator import cli
 from orchestrator.fmi.reuse import InstancePool
@@ -115,20 +116,23 @@ def test_step_control_with_rollback_through_a_model_exchange_feedthrough_is_the_
     assert me.steps == cs.steps and np.array_equal(me.data, cs.data) and me.error_estimate == cs.error_estimate
 
 
-def test_step_control_rolls_a_stateful_model_exchange_fmu_back_to_the_same_bits(tmp_path):
-    """The controller's tolerance below the ball's own (1e-5) makes it shorten and reject steps; every
-    step starts from a restored state, so CVode restarts at each, and the ball's tolerance bounds
-    the accuracy."""
-    text = (component("ball", REFERENCE[2] / "BouncingBall.fmu")
-            + "[experiment]\nstop = 1.0\nstep = 0.1\ntolerance = 1e-7\n[record]\ninterval = 0.1\n")
-    first, second = (run(parse_scenario(text, tmp_path / "ball.toml"), estimate=False) for _ in range(2))
-    assert first.stopped is None and first.steps["rejected"] > 0 and first.steps["accepted"] > 100
+def test_step_control_rolls_a_model_exchange_plant_back_to_the_same_bits(c_fmus, tmp_path):
+    """An ME plant (LinearSystemME, x' = -x - y) in a loop with a CS lag (the C LinearSystem,
+    y' = -2 y + 2 x) under step-size control: the coupling error makes the controller reject steps,
+    each retried from the restored FMU states; two runs give the same bits, within the tolerance
+    of the loop's closed form. (A lone ME FMU has no coupling error: its steps are all accepted.)"""
+    text = ('connections = ["plant.y -> lag.u", "lag.y -> plant.u"]\n'
+            f'[components.plant]\nfmu = "{c_fmus["LinearSystemME"].as_posix()}"\ntolerance = 1e-10\n'
+            "parameters = { a = -1.0, b = -1.0, x_start = 1.0 }\n"
+            f'[components.lag]\nfmu = "{c_fmus["LinearSystem"].as_posix()}"\n'
+            "parameters = { a = -2.0, b = 2.0, x_start = 0.0 }\n"
+            "[experiment]\nstop = 2.0\nstep = 0.2\ntolerance = 1e-6\nextrapolation = 1\n")
+    first, second = (run(parse_scenario(text, tmp_path / "loop.toml"), estimate=False) for _ in range(2))
+    assert first.stopped is None and first.steps["rejected"] > 0  # measured: 78 accepted, 5 rejected
     assert first.steps == second.steps and np.array_equal(first.data, second.data)
-    g, t = 9.81, first.time
-    bounce = np.sqrt(2 / g)  # then up at 0.7 times the speed, until t = 1.08 s
-    after = np.maximum(t - bounce, 0.0)
-    h = np.where(t < bounce, 1 - g / 2 * t ** 2, 0.7 * g * bounce * after - g / 2 * after ** 2)
-    assert len(first) == 11 and np.max(np.abs(first["ball.h"] - h)) < 2e-4
+    loop = np.array([[-1.0, -1.0], [2.0, -2.0]])
+    exact = np.array([expm(loop * t) @ [1.0, 0.0] for t in first.time])
+    assert np.max(np.abs(np.column_stack([first["plant.y"], first["lag.y"]]) - exact)) < 3e-5  # measured 6.3e-6
 
 
 @pytest.mark.parametrize("version", [2, 3])
