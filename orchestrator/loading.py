@@ -25,12 +25,13 @@ __all__ = ["load_scenario", "load_sweep", "parse_scenario", "read_scenario_spec"
 
 def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None,
                   experiment: Mapping[str, Any] | None = None, fmu_tolerance: float | None = None,
-                  inputs: str | Path | None = None) -> Scenario:
+                  inputs: str | Path | None = None, kind: str | None = None) -> Scenario:
     """Read and validate a scenario file of any format (or an FMU alone); a ScenarioError lists
     every problem. `experiment` (start, stop, step, or any other [experiment] key) replaces what
     the file says, its values checked like the file's; `fmu_tolerance` replaces every component's
     tolerance (what fmi2SetupExperiment gets); an FMU's `overrides` may leave out the instance name.
-    `inputs`: a CSV table feeding an FMU alone's inputs, each column the input it names."""
+    `inputs`: a CSV table feeding an FMU alone's inputs, each column the input it names. `kind`
+    ("co-simulation", "model-exchange") replaces every component's: the interface its FMU runs."""
     spec = read_scenario_spec(path)
     if inputs is not None:
         spec = dataclasses.replace(spec, inputs=Path(inputs).resolve())
@@ -39,6 +40,8 @@ def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None,
                                                                         **experiment), options=frozenset(experiment))
     if fmu_tolerance is not None:
         spec = dataclasses.replace(spec, fmu_tolerance=fmu_tolerance)
+    if kind is not None:
+        spec = dataclasses.replace(spec, components=tuple(dataclasses.replace(c, kind=kind) for c in spec.components))
     if is_fmu(path) and overrides:
         overrides = fmu_overrides(path, dict(overrides))
     return validate_scenario(spec, overrides)

@@ -24,6 +24,26 @@ def add_scenario_arguments(parser) -> None:
     parser.add_argument("--fmu-tolerance", type=float, metavar="TOL",
                         help="relative tolerance every FMU gets in fmi2SetupExperiment (for its own solver), "
                              "instead of a component's `tolerance` or its DefaultExperiment's")
+    parser.add_argument("--kind", choices=("co-simulation", "model-exchange"),
+                        help="the FMI interface every FMU runs (as a component's `kind` says; default: "
+                             "Co-Simulation where an FMU has it, else Model Exchange, integrated by the master)")
+    add_isolate_argument(parser)
+
+
+def add_isolate_argument(parser) -> None:
+    parser.add_argument("--isolate", action="store_true",
+                        help='run every FMU in a process of its own (as `isolation = "process"` does for one '
+                             "component): an FMU that crashes or hangs ends its run with a message, not the "
+                             "command; each FMU step costs some 10-60 us more (docs/isolation.md)")
+
+
+def isolated_if_asked(args, scenario):
+    """The scenario with every FMU isolated where the command line says --isolate."""
+    if not getattr(args, "isolate", False):
+        return scenario
+    from ..validate.interface import with_isolation
+
+    return with_isolation(scenario)
 
 
 def add_experiment_arguments(parser) -> None:
@@ -40,8 +60,10 @@ def load(args):
 
     overrides = parse_assignments(args.set)
     experiment = {key: value for key in ("start", "stop", "step") if (value := getattr(args, key, None)) is not None}
-    scenario = load_scenario(args.scenario, overrides, experiment, getattr(args, "fmu_tolerance", None),
-                             inputs=getattr(args, "input_table", None))
+    scenario = isolated_if_asked(args, load_scenario(args.scenario, overrides, experiment,
+                                                     getattr(args, "fmu_tolerance", None),
+                                                     inputs=getattr(args, "input_table", None),
+                                                     kind=getattr(args, "kind", None)))
     print_warnings(scenario.warnings)
     print_notes(scenario.notes)
     return scenario

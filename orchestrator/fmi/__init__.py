@@ -17,7 +17,12 @@ from .teardown import free_slave
 
 
 def new_instance(name: str, model: ModelInfo) -> Instance:
-    """An instance of the FMU's own FMI version and of the interface it runs (not yet opened)."""
+    """An instance of the FMU's own FMI version and of the interface it runs (not yet opened), in a
+    worker process of its own where the model says `isolation = "process"`."""
+    if model.isolation == "process":
+        from .isolated import IsolatedInstance
+
+        return IsolatedInstance(name, model)
     if model.model_exchange_run:
         from .me_instance import new_model_exchange_instance
 

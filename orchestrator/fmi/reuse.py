@@ -13,6 +13,7 @@ from __future__ import annotations
 import atexit
 import os
 
+from ..errors import FmiError
 from ..model.fmu import ModelInfo
 from . import new_instance
 from .protocol import Instance
@@ -59,20 +60,26 @@ class InstancePool:
         instance.close()
 
     def close(self) -> None:
-        """Free every idle instance (and delete its unzip folder)."""
+        """Free every idle instance (and delete its unzip folder). An isolated instance whose process
+        dies while it is freed (FmiError) does not keep the others from being freed: the runs that
+        used it are over."""
         while self._idle:
             _, instance = self._idle.popitem()
-            instance.close()
+            try:
+                instance.close()
+            except FmiError:
+                pass
 
 
 def _key(name: str, model: ModelInfo) -> tuple:
-    """A changed FMU file (rebuilt between two sweeps of one process) is never taken for the old one."""
+    """A changed FMU file (rebuilt between two sweeps of one process) is never taken for the old one,
+    nor an instance of the master's process for an isolated one (or one with another call timeout)."""
     try:
         stat = os.stat(model.path)
         stamp = (stat.st_size, stat.st_mtime_ns, stat.st_ino)
     except OSError:
         stamp = None
-    return name, str(model.path), model.guid, stamp
+    return name, str(model.path), model.guid, stamp, model.isolation, model.call_timeout
 
 
 _process_pool: InstancePool | None = None

@@ -83,7 +83,8 @@ class _Reader:
                     self.problem((*where, "parameters"), "must be a table of name = value")
                     parameters = {}
                 found.append(ComponentSpec(name, fmu if isinstance(fmu, str) else "", dict(parameters),
-                                           body.get("tolerance"), body.get("kind")))  # checked by the validator
+                                           body.get("tolerance"), body.get("kind"),
+                                           body.get("isolation")))  # checked by the validator
         return tuple(found)
 
     def connections(self, items: Any) -> tuple[ConnectionSpec, ...]:

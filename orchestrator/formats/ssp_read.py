@@ -5,8 +5,8 @@ objects whose LineMap holds the SSD line of every element, so that the validator
 name SSD lines. Supported: FMU components, connections between them, parameter values bound
 inline or from .ssv files (on a component or on the system, later and higher bindings winning)
 and from our annotation of a component (what SSP 1.0 cannot hold: arrays, 64-bit integers),
-the experiment from DefaultExperiment and its annotations, a component's tolerance from its
-annotation. Everything else is refused by line.
+the experiment from DefaultExperiment and its annotations, a component's tolerance and isolation
+from its annotation. Everything else is refused by line.
 """
 
 from __future__ import annotations
@@ -122,7 +122,8 @@ class _SsdReader:
                     self.lines[("components", name, "parameters", variable)] = line
             parameters |= self.our_parameters(node, name)
             components[name] = ComponentSpec(name, str(self.resolve(node.get("source"), node)), parameters,
-                                             self.component_tolerance(node, name), self.implementation(node, name))
+                                             self.component_tolerance(node, name), self.implementation(node, name),
+                                             self.component_setting(node, name, "isolation"))
         return components
 
     def implementation(self, node, name: str) -> Any:
@@ -145,6 +146,14 @@ class _SsdReader:
                     return float(text)
                 except ValueError:
                     return text
+        return None
+
+    def component_setting(self, node, name: str, key: str) -> str | None:
+        """An attribute of our annotation of the component, as written (the validator checks it)."""
+        for cosim in node.findall(f"ssd:Annotations/ssc:Annotation[@type='{COSIM_ANNOTATION}']/ar:Component", NS):
+            if (text := cosim.get(key)) is not None:
+                self.lines[("components", name, key)] = cosim.sourceline
+                return text
         return None
 
     def our_parameters(self, node, name: str) -> dict[str, Any]:
@@ -293,7 +302,7 @@ class _SsdReader:
         values["step"] = self.number(cosim, "step")
         if cosim.get("algorithm"):
             values["algorithm"] = cosim.get("algorithm")
-        for name, kind in MASTER_SETTINGS.items():
+        for name, kind in {**MASTER_SETTINGS, "call_timeout": float}.items():
             if cosim.get(name) is not None:
                 values[name] = self.number(cosim, name) if kind is float else self.integer(cosim, name)
         node = cosim.find("ar:Record", NS)

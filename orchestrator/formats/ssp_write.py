@@ -3,12 +3,12 @@
 The SSD carries components with typed connectors (FMI 3 types as the SSP 1.0 kinds that hold them:
 Float32/Float64 as Real, Int8..UInt64 as Integer, Binary as Binary), connections, inline
 ParameterBindings for every value the scenario sets (and, in a component's own annotation, the
-fmi2SetupExperiment tolerance the scenario sets for it and the values SSP 1.0 cannot hold: arrays,
-integers beyond its 32-bit Integer), and a DefaultExperiment whose annotations give the communication step
+fmi2SetupExperiment tolerance the scenario sets for it, its isolation, and the values SSP 1.0 cannot
+hold: arrays, integers beyond its 32-bit Integer), and a DefaultExperiment whose annotations give the communication step
 twice: as libcosim's `com.opensimulationplatform` FixedStepAlgorithm (so `cosim run` and
 `CosimExecution.from_ssp_file` need no step argument) and in our own `org.antiresonance.cosim`,
 which also keeps the algorithm, what to record and the settings only this master honours
-(extrapolation, step-size control, algebraic loops: ssp_names.MASTER_SETTINGS), so that scenario ->
+(extrapolation, step-size control, algebraic loops: ssp_names.MASTER_SETTINGS; the call_timeout), so that scenario ->
 SSP -> scenario is lossless.
 libcosim parses the SSD with literal prefixes ("ssd:", "ssc:", "ssv:", "osp:"): use exactly those.
 """
@@ -153,12 +153,15 @@ def _component_element(component: Component, source: str, enumerations: dict[str
         _bindings(element, component, bound)
     ours = {k: v for k, v in component.parameters.items() if k not in bound}
     tolerance = component.tolerance if component.tolerance_source in SET_TOLERANCE else None
-    if tolerance is not None or ours:
+    isolation = component.model.isolation if component.model.isolation != "none" else None
+    if tolerance is not None or isolation is not None or ours:
         annotation = etree.SubElement(etree.SubElement(element, qualified("ssd", "Annotations")),
                                       qualified("ssc", "Annotation"), type=COSIM_ANNOTATION)
         cosim = etree.SubElement(annotation, qualified("ar", "Component"))
         if tolerance is not None:
             cosim.set("tolerance", repr(float(tolerance)))
+        if isolation is not None:
+            cosim.set("isolation", isolation)
         for key, value in ours.items():
             _our_parameter(cosim, key, component.model.variables[key].type, value)
     return element
@@ -235,6 +238,8 @@ def _default_experiment(scenario: Scenario) -> etree._Element:
                              algorithm=experiment.algorithm)
     for name, value in master_only_settings(experiment).items():
         cosim.set(name, repr(value))
+    if experiment.call_timeout != Experiment.call_timeout:  # a time limit, not a numeric setting: no note
+        cosim.set("call_timeout", repr(float(experiment.call_timeout)))
     record = etree.SubElement(cosim, qualified("ar", "Record"), all="true" if scenario.record is None else "false")
     if scenario.record_interval is not None:
         record.set("interval", repr(float(scenario.record_interval)))

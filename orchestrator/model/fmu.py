@@ -108,6 +108,10 @@ class ModelInfo:
     deviations: tuple[str, ...] = ()  # where modelDescription.xml departs from the FMI 3.0 schema
     me: ModelExchangeInfo | None = None  # its <ModelExchange> interface, if it has one
     interface: str = "CoSimulation"  # what it runs as: "CoSimulation", or "ModelExchange" (as_model_exchange)
+    # where its instance runs: "none" in the master's process, "process" in a worker process of its
+    # own (fmi.isolated); a Component's model carries the component's (validate.interface)
+    isolation: str = "none"
+    call_timeout: float = 60.0  # s: an isolated instance's FMI call that takes longer ends the run (Experiment's)
 
     @property
     def fmi3(self) -> bool:

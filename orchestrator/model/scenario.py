@@ -75,6 +75,7 @@ class Experiment:
     tolerance: float | None = None  # step-size control (relative local error of a step); None: fixed step
     min_step: float | None = None  # bounds of a controlled step (default step / 1e4 and the record interval)
     max_step: float | None = None
+    call_timeout: float = 60.0  # s: an isolated FMU's call that takes longer is killed (validate.interface)
 
     @property
     def n_steps(self) -> int:

@@ -38,6 +38,7 @@ class ComponentSpec:
     parameters: dict[str, Any]  # name -> value as written (parameters and start values)
     tolerance: Any = None  # as written: its fmi2SetupExperiment tolerance; None: not given
     kind: Any = None  # as written: "co-simulation" or "model-exchange"; None: chosen (validate.interface)
+    isolation: Any = None  # as written: "none" or "process"; None: not given (in the master's process)
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,7 @@ class ExperimentSpec:
     tolerance: float | None = None
     min_step: float | None = None
     max_step: float | None = None
+    call_timeout: float | None = None
 
 
 @dataclass(frozen=True)

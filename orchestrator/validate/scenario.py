@@ -32,7 +32,7 @@ from ..model.values import suggestion, with_article
 from ..model.variables import check_assignment, connection_type_problem
 from ..model.variables3 import conversion
 from .experiment_defaults import default_note, fill_defaults, fixed_step_default
-from .interface import run_as
+from .interface import call_timeout_problem, component_model, run_as, with_call_timeout
 from .tables import check_table_order, column_targets, timed, with_input_table
 
 
@@ -70,6 +70,7 @@ class _Validator:
             self.problem("--fmu-tolerance", problem)
         components = self.components()
         experiment = self.experiment(components)
+        components = with_call_timeout(components, experiment.call_timeout)
         connections = self.connections(components)
         record, interval = self.record(components, experiment)
         for dotted, value in overrides.items():
@@ -111,26 +112,10 @@ class _Validator:
                 self.problem(f"components.{spec.name}.parameters.{name}", problem, *where, "parameters", name)
             else:
                 typed[name] = converted
-        tolerance, source = self.tolerance(spec, model, where)
-        return Component(spec.name, model.path, FrozenMap(typed), dataclasses.replace(model, setup_tolerance=tolerance),
-                         tolerance=tolerance, tolerance_source=source)
-
-    def tolerance(self, spec: ComponentSpec, model: ModelInfo, where: tuple) -> tuple[float | None, str]:
-        """The component's fmi2SetupExperiment tolerance and where it came from: the caller's
-        (--fmu-tolerance) over the file's over the DefaultExperiment's, as fmpy passes that."""
-        written = None
-        if spec.tolerance is not None:
-            if problem := tolerance_problem(spec.tolerance):
-                self.problem(f"components.{spec.name}.tolerance", problem, *where, "tolerance")
-            else:
-                written = float(spec.tolerance)
-        if self.spec.fmu_tolerance is not None:
-            return self.spec.fmu_tolerance, "option"
-        if written is not None:
-            return written, "scenario"
-        if "tolerance" in model.default_experiment:
-            return model.default_experiment["tolerance"], "DefaultExperiment"
-        return None, "none"
+        model, tolerance, source, found = component_model(spec, model, self.spec.fmu_tolerance)
+        for key, problem in found:
+            self.problem(f"components.{spec.name}.{key}", problem, *where, key)
+        return Component(spec.name, model.path, FrozenMap(typed), model, tolerance=tolerance, tolerance_source=source)
 
     def model(self, spec: ComponentSpec, where: tuple, targets: Mapping | None = None):
         table = is_table_reference(spec.fmu)
@@ -208,6 +193,8 @@ class _Validator:
         algorithm = spec.algorithm or ALGORITHMS[0]
         found = experiment_problems({"start": start, "stop": stop, "step": step, "algorithm": algorithm, **numerics},
                                     None)
+        if "call_timeout" in numerics and (problem := call_timeout_problem(numerics["call_timeout"])):
+            found.append(("call_timeout", problem))
         for key, message in found:
             self.problem(f"experiment.{key}" if key else "experiment", message, "experiment", key)
         self.experiment_valid = not found

@@ -51,3 +51,18 @@ def test_an_ssp_export_keeps_the_kind_a_component_runs(tmp_path):
     from_ssp, from_toml = load_scenario(archive), load_scenario(scenario)
     assert from_ssp.components["osc"].model.model_exchange_run
     assert np.array_equal(run(from_ssp, estimate=False).data, run(from_toml, estimate=False).data)
+
+
+@pytest.mark.skipif(not VANDERPOL.is_file(), reason=f"no Reference FMUs in {SHARED}")
+def test_run_kind_chooses_the_interface_of_an_fmu_alone(c_fmus, tmp_path, capsys):
+    """`run X.fmu --kind model-exchange` is the one-component scenario with kind = "model-exchange";
+    an FMU without that interface is refused in one line."""
+    assert main(["run", str(VANDERPOL), "--kind", "model-exchange", "--out", str(tmp_path / "alone")]) == 0
+    scenario = tmp_path / "osc.toml"
+    scenario.write_text(f'[components.VanDerPol]\nfmu = "{VANDERPOL.as_posix()}"\nkind = "model-exchange"\n')
+    assert main(["run", str(scenario), "--out", str(tmp_path / "scenario")]) == 0
+    assert (tmp_path / "alone" / "result.csv").read_bytes() == (tmp_path / "scenario" / "result.csv").read_bytes()
+    capsys.readouterr()
+    assert main(["run", str(c_fmus["Counter"]), "--kind", "model-exchange", "--out", str(tmp_path / "no")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no <ModelExchange> element: it runs as Co-Simulation only" in err
