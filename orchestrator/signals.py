@@ -5,6 +5,10 @@ code checks at safe points (between FMU calls; after a write has finished), so a
 torn and a file is never left half-written. Outside those sections a stop signal raises
 KeyboardInterrupt, which the CLI turns into its one line. A second signal while the flag is up
 aborts at once (exit 1): the way out of a step that takes too long.
+
+The flag is one per process while such a section is open in the main thread: a section nested in
+it shares it (the master's inside `orchestrator run`'s, whose watchdog, orchestrator.run_guard,
+raises it at a time limit), and so does a section opened meanwhile in another thread.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from types import FrameType
 
@@ -61,11 +65,12 @@ def check_stop() -> None:
 def stop_signals_as_flag() -> Iterator[list[int]]:
     """Within the block, SIGINT/SIGTERM append to the yielded list instead of raising
     KeyboardInterrupt (which pythonfmu would turn into fmi2Fatal inside an FMU call); a second one
-    aborts the process. Outside the main thread (no signals arrive there): a no-op."""
-    flag: list[int] = list(_seen)  # one that arrived before (and may have been swallowed) counts
+    aborts the process. Outside the main thread (no signals arrive there): the flag of the section
+    open in the main thread, if any (else a list no signal reaches)."""
     if threading.current_thread() is not threading.main_thread():
-        yield flag
+        yield _open[-1] if _open else list(_seen)
         return
+    flag = _open[-1] if _open else list(_seen)
 
     def note(signum: int, frame: FrameType | None) -> None:
         if flag:
@@ -73,12 +78,29 @@ def stop_signals_as_flag() -> Iterator[list[int]]:
             os._exit(1)
         flag.append(signum)
 
-    # only signals that would raise here: an ignored or default one (a sweep worker's Ctrl-C and
-    # SIGTERM, or SIGTERM in a script that did not ask for it) keeps its meaning
-    previous = {signum: signal.signal(signum, note) for signum in STOP_SIGNALS
+    with stop_signals_call(note, flag):
+        yield flag
+
+
+_open: list[list[int]] = []  # the flags of the sections open in the main thread, innermost last
+
+
+@contextmanager
+def stop_signals_call(handler: Callable[[int, FrameType | None], None],
+                      flag: list[int] | None = None) -> Iterator[list[int]]:
+    """Within the block (main thread only), SIGINT/SIGTERM call `handler`; yields `flag`, which
+    every stop_signals_as_flag section shares meanwhile (by default one that counts a signal that
+    arrived before: the enclosing section's, else the signals seen so far). Only signals that would raise here are
+    caught: an ignored or default one (a sweep worker's Ctrl-C and SIGTERM, or SIGTERM in a script
+    that did not ask for it) keeps its meaning."""
+    if flag is None:
+        flag = _open[-1] if _open else list(_seen)
+    previous = {signum: signal.signal(signum, handler) for signum in STOP_SIGNALS
                 if callable(signal.getsignal(signum))}
+    _open.append(flag)
     try:
         yield flag
     finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+        _open.pop()
+        for signum, saved in previous.items():
+            signal.signal(signum, saved)

@@ -1,10 +1,15 @@
 """The `orchestrator` command line: one module per command, listed in `COMMANDS`.
 
 Installed packages add commands of their own through the entry-point group `orchestrator.commands`
-(antiresonance: design-cpg). A UserError (bad input) becomes one `error: ...` line per problem on
-stderr and exit code 2; any other OrchestratorError one line and exit code 1; Ctrl-C one line and
-exit code 1. Never a traceback for any of them. Any other exception is a bug in the orchestrator:
-one line naming it and the file its traceback was written to, exit code 70.
+(antiresonance: design-cpg). Exit codes (README: "Exit codes"), each with one `error: ...` line
+on stderr (one per problem for 2), never a traceback:
+
+  0    done (also a run that an FMU ended itself)
+  1    an FMU failed (an error status, a non-finite value, a crash or exit() inside a call), the run
+       was interrupted (Ctrl-C, SIGTERM), or ran out of memory; the rows so far are written
+  2    bad input (a UserError: the scenario, an option, a file that cannot be read or written)
+  70   a bug in the orchestrator: the line names the file its traceback was written to
+  124  a time limit: `run --timeout` for the whole run, `call_timeout` for one FMU call
 """
 
 from __future__ import annotations
@@ -53,10 +58,20 @@ def _command_named(argv: list[str]) -> str | None:
     return argv[0] if argv and argv[0] in COMMANDS else None
 
 
+EXIT_CODES = """exit codes (each with one `error:` line on stderr):
+  0    done
+  1    an FMU failed (an error status, a non-finite value, exit() inside a call), the run was
+       interrupted (Ctrl-C, SIGTERM) or ran out of memory; the rows so far are written
+  2    bad input (the scenario, an option, a result file that cannot be written)
+  70   a bug in the orchestrator (the line names the file with its traceback)
+  124  a time limit: run --timeout for the whole run, call_timeout for one FMU call"""
+
+
 def parser(only: str | None = None) -> argparse.ArgumentParser:
     import argparse
 
-    top = argparse.ArgumentParser(prog="orchestrator", description="FMI 2.0 co-simulation: run, sweep, export.")
+    top = argparse.ArgumentParser(prog="orchestrator", description="FMI 2.0 co-simulation: run, sweep, export.",
+                                  epilog=EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = top.add_subparsers(dest="command", required=True)
     for command in commands(only):
         p = sub.add_parser(command.name, help=command.help, description=command.help)
@@ -66,6 +81,7 @@ def parser(only: str | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    global _interrupted
     try:
         from ..signals import check_stop, stop_signals_raise
 
@@ -85,11 +101,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except OrchestratorError as exc:
         print(f"error: {one_line(exc)}", file=sys.stderr)
-        return 1
+        return getattr(exc, "exit_code", 1)  # run_guard.RunEnded: 124 for a time limit
     except KeyboardInterrupt:
-        global _interrupted
         _interrupted = True
         print("error: interrupted", file=sys.stderr)
+        return 1
+    except MemoryError:  # not in a run (it keeps its rows and says so): reading or building something too large
+        print("error: out of memory", file=sys.stderr)
         return 1
     except Exception as exc:  # noqa: BLE001 - not the user's error nor an FMU's: a bug in the orchestrator
         return internal_error(exc)
@@ -128,14 +146,22 @@ def entry() -> None:
     SIGINT (exit -2, 130 in a shell) whenever that KeyboardInterrupt had passed through an exec() of
     a string (dataclasses and namedtuple do that while modules are imported), however it was
     handled afterwards. A command with `quick_exit` (run) ends that way too once it succeeded, and
-    starts without garbage collection until its imports are done (command.start_up_done)."""
+    starts without garbage collection until its imports are done (command.start_up_done); so does
+    one that registered the C-level exit() guard (run_guard_exit).
+    """
     gc.disable()
-    code = main()
+    from .. import run_guard_exit
+
+    run_guard_exit.enable()  # this process ends by os._exit once an exit() guard is registered
+    try:
+        code = main()
+    except SystemExit as exc:  # sys.exit() on the way (argparse's is before any guard): the same end
+        code = exc.code if isinstance(exc.code, int) else 1
     import signal
 
     for signum in (signal.SIGINT, signal.SIGTERM):  # the work is done: a signal now cannot undo it
         signal.signal(signum, signal.SIG_IGN)
-    if _interrupted or _quick_exit:
+    if _interrupted or _quick_exit or run_guard_exit.registered:
         _exit_now(code)
     sys.exit(code)
 

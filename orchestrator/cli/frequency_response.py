@@ -100,7 +100,10 @@ def main(args) -> int:
                                 passes=args.passes)
     if not campaign.points:
         raise UserError([f"no frequency could be measured: {m}" for m in list(campaign.failures.values())[:3]])
-    write_campaign(campaign, out)
+    try:
+        write_campaign(campaign, out)
+    except OSError as exc:  # a full disk while writing bode.png (or a CSV): one line, not a traceback
+        raise UserError(f"{exc.filename or out}: cannot write: {exc.strerror or exc}") from None
     print(f"wrote {out / RESPONSE_CSV}: {len(campaign.points)} frequencies in {time.perf_counter() - started:.1f} s")
     for name, features in campaign.features.items():
         for x in features:

@@ -1,12 +1,17 @@
 """`orchestrator run SCENARIO|X.fmu --out DIR [--set k=v ...] [--stop S] [--format csv,mat] [--plot]
-[--estimate]`: DIR/result.csv and/or DIR/result.mat, DIR/result.json (what ran, how it ended), and
-with --plot DIR/result.png. The plot and the error estimate's companion run are opt-in: the plot
-costs more than a short run itself, the companion half a run again."""
+[--estimate] [--timeout S]`: DIR/result.csv and/or DIR/result.mat, DIR/result.json (what ran, how it
+ended), and with --plot DIR/result.png. The plot and the error estimate's companion run are opt-in:
+the plot costs more than a short run itself, the companion half a run again.
+
+The files in DIR are always one run's (cli.run_output, results.run_folder), and the run ends when
+told to, even with an FMU stuck in a call (orchestrator.run_guard): Ctrl-C and SIGTERM within a
+second, `--timeout` for the whole run and the scenario's `call_timeout` for one FMU call, each with
+one line and the rows computed so far."""
 
 from __future__ import annotations
 
+import math
 import time
-from contextlib import suppress
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -14,9 +19,10 @@ from ..errors import Interrupted, OrchestratorError, UserError
 from ..signals import stop_signals_as_flag
 from .command import Command, free_for_file, output_dir, print_warnings, start_up_done
 from .progress import RunProgress
+from .run_output import METADATA, PLOT, RunOutput
 from .validate import add_scenario_arguments, load
 
-METADATA = "result.json"
+CALL_TIMEOUT = 60.0  # s, one FMU call, where the scenario's [experiment] sets no call_timeout
 
 
 def add_arguments(parser) -> None:
@@ -29,101 +35,94 @@ def add_arguments(parser) -> None:
     parser.add_argument("--estimate", action="store_true",
                         help="fixed-step runs: a companion run at twice the step gives result.json its "
                              "error_estimate (about half the run's time again); controlled runs always have one")
+    parser.add_argument("--timeout", type=float, metavar="SECONDS",
+                        help="end the run after this many seconds of wall time, keeping the rows computed "
+                             "(exit code 124); one FMU call is limited by the scenario's call_timeout (default "
+                             f"{CALL_TIMEOUT:g} s)")
 
 
 def main(args) -> int:
-    from ..master import run
+    from .. import master  # noqa: F401 - imported before start_up_done, as every import of the run
     from ..results.run_files import FILE_NAMES, parse_formats
+    from ..run_guard import RunGuard  # noqa: F401
+    from ..run_guard_memory import refuse_oversized
 
     formats = parse_formats(args.format)
+    timeout = _seconds(args.timeout, "--timeout")
     started, clock = datetime.now(UTC).isoformat(timespec="seconds"), time.perf_counter()
     scenario = load(args)
+    refuse_oversized(scenario)
     start_up_done()
     out = output_dir(args.out)
-    for name in (*(FILE_NAMES[f] for f in formats), "result.png", METADATA):
+    for name in (*(FILE_NAMES[f] for f in formats), PLOT, METADATA):
         free_for_file(out / name)
-    metadata = _Metadata(scenario, out, started, clock, estimate=args.estimate)
-    # From here on a stop signal only raises a flag (the run checks its own between FMU calls), so
-    # the rows computed are always written and no stale file looks like this run's.
-    with stop_signals_as_flag() as interrupted:
-        progress = RunProgress(str(args.scenario))
-        run_started = time.perf_counter()
+    with RunOutput(scenario, out, formats, started=started, clock=clock, estimate=args.estimate) as output:
+        result = _run(scenario, args, output, timeout)
+        output.write(result)  # nothing if the run's on_result wrote it (a run that does not call it: now)
+        with stop_signals_as_flag() as interrupted:  # the plot and the error estimate's result.json
+            output.finish(result, args.plot and not output.signalled())
+    if interrupted and output.stop is None:
+        raise Interrupted(f"interrupted while writing the results; all {len(result)} rows are in "
+                          f"{output.wrote(output.files)}")
+    return _report(result, output, scenario)
+
+
+def _run(scenario, args, output: RunOutput, timeout: float | None):
+    """The run under the guard (run_guard), its files written before its instances are freed."""
+    from .. import master
+    from ..run_guard import RunGuard
+
+    call_timeout = getattr(scenario.experiment, "call_timeout", CALL_TIMEOUT)
+    guard = RunGuard(timeout, call_timeout if call_timeout and math.isfinite(call_timeout) else None, output.stuck)
+    output.relabel, output.signalled = guard.timed_out, guard.signalled
+    progress = RunProgress(str(args.scenario))
+    try:
+        output.run_started = time.perf_counter()
+        return guard.run(lambda: master.run(scenario, progress, estimate=args.estimate,
+                                            on_result=guard.writing(output.write), watch=guard))
+    except (OrchestratorError, KeyboardInterrupt) as exc:
+        stop = guard.timed_out_error(exc)
         try:
-            result = run(scenario, progress, estimate=args.estimate)
-        except (OrchestratorError, KeyboardInterrupt) as exc:
-            with suppress(UserError):  # the run's own error is the one to report
-                metadata.write(exc, None, [])
-            raise
-        finally:
-            progress.close()
-        metadata.simulation_s = time.perf_counter() - run_started - (result.estimate_seconds or 0.0)
-        files = _write_files(result, scenario, out, formats, args.plot and not interrupted)
-        wrote = ", ".join(str(f) for f in files[:len(formats)])  # the data files; the plot goes unmentioned
-        late = Interrupted(f"interrupted while writing the results; all {len(result)} rows are in {wrote}")
-        metadata.write(result.stopped or (late if interrupted else None), result, files)
-    if result.stopped is not None:
+            output.failed(getattr(stop, "outcome", None) or stop)
+        except UserError:
+            pass  # the run's own error is the one to report
+        raise stop from None
+    finally:
+        progress.close()
+
+
+def _report(result, output: RunOutput, scenario) -> int:
+    """The run's lines: what was written, how it ended, what its FMUs logged."""
+    from ..errors import SimulationStopped
+    from ..run_guard import TIMED_OUT, RunEnded
+    from ..run_guard_log import counts_line
+
+    stop, wrote = output.stop, output.wrote(output.files)
+    if stop is not None and not isinstance(stop, SimulationStopped):
+        raise stop  # interrupted while writing: every row is in the files, the line says so
+    if stop is not None:
         print(f"wrote {wrote} ({len(result)} rows computed before the stop)")
-        raise result.stopped
-    if interrupted:
-        raise late
+        if stop.status == "timeout":
+            raise RunEnded(str(stop), TIMED_OUT)
+        raise stop
     if result.ended_by is not None:
         print(result.ended_by)
         print(f"wrote {wrote}: {len(result)} rows up to t = {result.ended_by.time:g} s "
-              f"in {metadata.simulation_s:.2f} s")
-        return 0
-    steps = result.steps["accepted"] if result.steps else scenario.experiment.n_steps  # a controlled run's own
-    print(f"wrote {wrote}: {len(result)} rows, {steps} steps in {metadata.simulation_s:.2f} s")
+              f"in {output.simulation_s:.2f} s")
+    else:
+        steps = result.steps["accepted"] if result.steps else scenario.experiment.n_steps  # a controlled run's own
+        print(f"wrote {wrote}: {len(result)} rows, {steps} steps in {output.simulation_s:.2f} s")
+    print_warnings(counts_line(name, log) for name, log in result.fmu_log.items())
     return 0
 
 
-def _write_files(result, scenario, out: Path, formats, plot: bool) -> list[Path]:
-    from ..results.run_files import FILE_NAMES, write_results
-
-    files, warnings = write_results(result, scenario, out, formats)
-    print_warnings(warnings)
-    for name in {*FILE_NAMES.values()} - {f.name for f in files}:  # a file of another run would look current
-        if (out / name).is_file():
-            (out / name).unlink()
-    if not plot or len(result) < 2:  # another run's plot would look like this one's
-        (out / "result.png").unlink(missing_ok=True)
-    else:
-        from ..results.plot import plot_result  # matplotlib only when a plot is wanted
-
-        files.append(plot_result(result, out / "result.png", title=scenario.description or scenario.path.name))
-    return files
-
-
-class _Metadata:
-    """Writes result.json; the clock started with the command."""
-
-    def __init__(self, scenario, out: Path, started: str, clock: float, estimate: bool = False):
-        self.scenario, self.out, self.started, self.clock = scenario, out, started, clock
-        self.estimate = estimate
-        self.simulation_s: float | None = None
-
-    def write(self, stop, result, files: list[Path]) -> None:
-        from ..master.run import order_of
-        from ..results.run_files import column_info
-        from ..results.run_metadata import numerics_of, outcome_of, run_metadata, write_run_metadata
-
-        document = run_metadata(
-            self.scenario, outcome=outcome_of(stop), started=self.started,
-            wall_time_s=time.perf_counter() - self.clock, simulation_s=self.simulation_s,
-            rows=0 if result is None else len(result), files=[f.name for f in files],
-            columns=column_info(self.scenario, result.columns if result is not None else
-                                ["time", *self.scenario.recorded_variables()]),
-            numerics=None if result is None else numerics_of(result, self._method(result), order_of(self.scenario),
-                                                              result.estimate_seconds))
-        try:
-            write_run_metadata(self.out / METADATA, document)
-        except OSError as exc:
-            raise UserError(f"{self.out / METADATA}: cannot write: {exc.strerror or exc}") from None
-
-
-    def _method(self, result) -> str | None:
-        if result.error_method is None and not self.estimate and self.scenario.experiment.tolerance is None:
-            return "none: not asked for (--estimate)"
-        return result.error_method
+def _seconds(value: float | None, option: str) -> float | None:
+    """A time limit: None (none), or a finite number of seconds > 0; anything else is one line."""
+    if value is None:
+        return None
+    if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+        raise UserError(f"{option} {value}: must be a finite number of seconds > 0")
+    return float(value)
 
 
 COMMAND = Command("run", "run a scenario (or one FMU alone): DIR/result.csv (or .mat), DIR/result.json "

@@ -53,6 +53,20 @@ class Recorder:
         self.record()
         self.last_time = time
 
+    def release(self) -> None:
+        """Drop the rows (the Result holds its own copy): the memory is free for writing them."""
+        self.data = np.empty((0, self.data.shape[1]))
+        self.numbers = {kind: (source, data[:0]) for kind, (source, data) in self.numbers.items()}
+        self.string_rows, self.binary_rows, self.rows = [], [], 0
+
+    def _table(self, columns: int) -> np.ndarray:
+        """The named columns' table; short of memory, first the rows never reached are given back."""
+        try:
+            return np.empty((self.rows, columns))
+        except MemoryError:
+            self.data.resize((self.rows, self.data.shape[1]), refcheck=False)  # in place: realloc shrinks
+            return np.empty((self.rows, columns))
+
     def result(self, exchange: Exchange, t0: float, h: float, *,
                stopped: SimulationStopped | None, ended_by: EndedBy | None, steps: dict,
                loop_iterations: dict[str, int]) -> Result:
@@ -64,7 +78,7 @@ class Recorder:
             chosen += [(dotted, first + e, name) for e, name in enumerate(exchange.value_names[dotted])
                        if element in (None, e)]
         columns = [name for _, _, name in chosen]
-        table = np.empty((self.rows, 1 + len(columns)))
+        table = self._table(1 + len(columns))
         table[:, 0] = t0 + np.arange(self.rows) * (self.every * h)
         if self.last_time is not None:
             table[-1, 0] = self.last_time

@@ -18,6 +18,7 @@ from ..model.graph import algebraic_loops, stepping_order
 from ..model.scenario import Experiment, Scenario
 from ..results import EndedBy, Result
 from ..run_guard_log import counted, summary
+from ..run_guard_memory import refuse_short
 from ..signals import stop_signals_as_flag
 from . import stops
 from .algebraic_loops import LoopCallFailed, LoopNotConverged, LoopSolver, loop_solvers, with_loops
@@ -126,13 +127,17 @@ def _run(scenario: Scenario, progress, drives: dict, pool: InstancePool | None =
         recorder, row_step, stopped, steps = _march(scenario, policy, history, exchange, instances, solvers,
                                                     interrupted, progress, replay, branch, prefix, watch)
         result = _result(recorder, exchange, exp, row_step, stopped, steps, solvers, instances)
+        recorder.release()
+        if watch is not None:
+            watch.recording(partial(_ended, result))  # the rows are the result's now
         if on_result is not None:
             _back_to(cwd)
             on_result(result)
         return result, steps
 
 
-def _set_up(cleanup: ExitStack, pool: InstancePool | None, scenario: Scenario, interrupted: list) -> dict[str, Instance]:
+def _set_up(cleanup: ExitStack, pool: InstancePool | None, scenario: Scenario,
+            interrupted: list) -> dict[str, Instance]:
     """Every instance, in stepping order, opened and its parameters set."""
     algorithm = POLICIES[scenario.experiment.algorithm]
     names = list(scenario.components)
@@ -260,6 +265,9 @@ def _fixed(scenario: Scenario, policy: Policy, history: History | None, exchange
 
 
 def _recorder(exchange: Exchange, n_steps: int, every: int) -> Recorder:
+    """The run's Recorder, refused in one line where its rows and their named copy would not fit."""
+    rows, width = n_steps // every + 2, len(exchange.array)
+    refuse_short(rows * (2 * width + 1) * 8, f"the recorded table ({rows:.3g} rows of {width} values, twice)")
     try:
         return Recorder(exchange, n_steps, every)
     except MemoryError:
@@ -268,9 +276,13 @@ def _recorder(exchange: Exchange, n_steps: int, every: int) -> Recorder:
                         "(a longer [record] interval)") from None
 
 
+def _ended(result: Result, stop: SimulationStopped) -> Result:
+    return dataclasses.replace(result, stopped=stop)
+
+
 def _rows_so_far(recorder: Recorder, exchange: Exchange, t0: float, row_step: float, stop: SimulationStopped) -> Result:
     """The rows recorded until now, as the Result of a run that `stop` ended (run_guard)."""
-    return recorder.result(exchange, t0, row_step, stopped=stop, ended_by=None, steps=None, loop_iterations={})
+    return recorder.result(exchange, t0, row_step, stopped=stop, ended_by=None, steps={}, loop_iterations={})
 
 
 def _policy(exp: Experiment, stepped: list[Stage], stages: list[Stage], solvers: list[LoopSolver],

@@ -44,6 +44,7 @@ class Result:
     error_estimate: dict[str, float | None] | None = None  # per Real column: estimated largest global error
     error_method: str | None = None  # how error_estimate was found (None: it was not)
     estimate_seconds: float | None = None  # the wall time of the companion run that gave it
+    fmu_log: dict[str, dict] = field(default_factory=dict)  # per instance that logged: run_guard_log.summary
 
     def __getitem__(self, column: str) -> np.ndarray:
         if column in self.strings:
@@ -72,7 +73,8 @@ class Result:
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        if self.types is None and not self.strings and not self.integers:
+        if (self.types is None or all(t in ("Real", "Float64") for t in self.types)) and not self.strings \
+                and not self.integers:  # the table as it is: no copy of a column
             return write_csv(path, self.columns, self.data)
         return write_csv(path, self.columns, [self._typed_column(c) for c in range(len(self.columns))])
 

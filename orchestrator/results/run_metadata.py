@@ -13,15 +13,20 @@
   versions     orchestrator, fmpy, numpy, python
   started      UTC time the command started (ISO 8601); wall_time_s its duration until now,
                simulation_s the part spent in the run itself (instantiation to the last step)
-  outcome      status "completed", "stopped" (an FMU failed or gave a non-finite value: message,
-               time, instance), "interrupted" (Ctrl-C: message, time) or "failed" (nothing ran:
-               an FMU could not be instantiated or initialized)
+  outcome      status "completed", "stopped" (an FMU failed or gave a non-finite value, or the run
+               hit a limit: message, time, instance, reason: the FMI status, "non-finite",
+               "timeout", "call-timeout", "exit", "out-of-memory", ...), "interrupted" (Ctrl-C or
+               SIGTERM: message, time) or "failed" (nothing ran: an FMU could not be instantiated
+               or initialized)
   rows, files  how many rows were recorded, and which result files hold them
   columns      per column: name, FMI type, unit, description
   numerics     steps (accepted, rejected, smallest, largest), loop_iterations (passes per
                algebraic loop), error_estimate (per recorded Real variable: estimated largest
                absolute global error over the run, null where none could be made), how it was
                estimated (error_method, order p) and the seconds the estimate took (docs/accuracy.md)
+  fmu_log      per instance that logged at Warning or worse during the run: count, the count per
+               level (warnings, discards, errors, fatals), `first` (the first 100 messages whole:
+               level, text) and `left_out` (how many more there were); {} if none did
 """
 
 from __future__ import annotations
@@ -59,7 +64,7 @@ def outcome_of(stop: BaseException | None) -> dict[str, Any]:
 
 def run_metadata(scenario: Scenario, *, outcome: dict[str, Any], started: str, wall_time_s: float,
                  simulation_s: float | None, rows: int, files: list[str], columns: list[dict],
-                 numerics: dict | None = None) -> dict:
+                 numerics: dict | None = None, fmu_log: dict | None = None) -> dict:
     exp = scenario.experiment
     return {
         "format": FORMAT,
@@ -84,6 +89,7 @@ def run_metadata(scenario: Scenario, *, outcome: dict[str, Any], started: str, w
         "files": files,
         "columns": columns,
         "numerics": numerics,
+        "fmu_log": dict(fmu_log or {}),
     }
 
 
