@@ -85,6 +85,12 @@ def stop_signals_as_flag() -> Iterator[list[int]]:
 _open: list[list[int]] = []  # the flags of the sections open in the main thread, innermost last
 
 
+def stop_requested() -> bool:
+    """Whether the run was told to stop: the flag of the innermost stop_signals_as_flag section
+    open in the main thread (any thread may ask: an isolated FMU's wait, the run's watchdog)."""
+    return bool(_open and _open[-1])
+
+
 @contextmanager
 def stop_signals_call(handler: Callable[[int, FrameType | None], None],
                       flag: list[int] | None = None) -> Iterator[list[int]]:

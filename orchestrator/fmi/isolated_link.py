@@ -209,12 +209,9 @@ def _slice(fd: int, address: int, size: int) -> int:
 
 
 def _stop_requested() -> bool:
-    """Whether the run was told to stop: the flag of the innermost stop_signals_as_flag section,
-    which every thread shares (signals)."""
-    from .. import signals
+    from ..signals import stop_requested  # signals is light, but not needed before a call waits
 
-    flags = getattr(signals, "_open", None)
-    return bool(flags and flags[-1])
+    return stop_requested()
 
 
 def _shared_memory(label: str, size: int) -> int:

@@ -109,6 +109,8 @@ def controlled_loop(policy, exchange: Exchange, recorder: Recorder, exp, interva
                 saved.restore()
                 steps.rejected += 1
                 wanted = decision.h_next
+                if interrupted:  # a run that rejects step after step still stops when told to
+                    return stops.interrupted(t)
                 continue
             if not math.isfinite(values.dot(values)) and (bad := exchange.non_finite()):
                 return stops.non_finite(exchange, bad, end)

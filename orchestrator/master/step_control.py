@@ -53,7 +53,9 @@ class Decision:
 
 class StepController:
     """Local error C * h**q: the next step is h * (safety / error)**(1/q), within growth and
-    shrink factors and the step bounds. A step at min_step is accepted whatever its error."""
+    shrink factors and the step bounds. A step at min_step is accepted whatever its error, and so
+    is one the record grid stretched to its time from there (up to STRETCH times min_step): rejected,
+    it would be proposed at min_step and stretched again, forever."""
 
     def __init__(self, order: int, min_step: float, max_step: float, safety: float = 0.8, growth: float = 2.0,
                  shrink: float = 0.2):
@@ -61,7 +63,7 @@ class StepController:
         self.safety, self.growth, self.shrink = safety, growth, shrink
 
     def propose(self, error: float, h: float) -> Decision:
-        if error > 1.0 and h > self.min_step * (1 + 1e-12):
+        if error > 1.0 and h > self.min_step * STRETCH * (1 + 1e-12):
             return Decision(False, self._limit(min(self._solve(error, h), h * self.safety), h))
         return Decision(True, self._limit(self._solve(error, h), h))
 
@@ -75,6 +77,9 @@ class StepController:
     def _limit(self, h_next: float, h: float) -> float:
         h_next = min(max(h_next, h * self.shrink), h * self.growth)
         return min(max(h_next, self.min_step), self.max_step)
+
+
+STRETCH = 1.05  # RecordGrid.clip lands a step on a record time it falls short of by at most 5 %
 
 
 class RecordGrid:
@@ -96,7 +101,7 @@ class RecordGrid:
         """(step, end, whether the end is record time k) for a step h wanted at t < time(k)."""
         target = self.time(k)
         remaining = target - t
-        if h * 1.05 >= remaining:
+        if h * STRETCH >= remaining:
             return remaining, target, True
         if 2 * h > remaining:
             h = remaining / 2
