@@ -23,6 +23,7 @@ from ..sweep.expressions import CONSTANTS, Expression, ExpressionError
 from ..sweep.metric_kinds import KINDS, METRIC_KEYS
 from ..sweep.spec import Metric, Sweep, Variant
 from .branch import branch_steps
+from .interface import call_timeout_problem, carried
 from .names import DOTTED, IDENTIFIER
 from .scenario import validate_scenario
 
@@ -207,9 +208,12 @@ class _SweepValidator:
         if unreadable:
             return scenario
         found = experiment_problems(values, scenario.record_interval)
+        if "call_timeout" in table and (problem := call_timeout_problem(values["call_timeout"])):
+            found.append(("call_timeout", problem))
         for key, message in found:
             self.problem(f"experiment.{key}" if key else "experiment", message, "experiment", key)
-        return scenario if found else dataclasses.replace(scenario, experiment=Experiment(**values))
+        # the call_timeout reaches the instances with the components' models
+        return scenario if found else carried(dataclasses.replace(scenario, experiment=Experiment(**values)))
 
     def settable(self, scenario: Scenario, names: list[str], variants: list[Variant]) -> None:
         """Every value a variant sets must suit the variable it sets (checked for all variants)."""

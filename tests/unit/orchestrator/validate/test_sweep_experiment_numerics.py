@@ -35,3 +35,14 @@ def test_numerics_are_refused_by_the_scenario_files_rules(c_fmus, tmp_path):
         f"{path}:7: experiment.max_iterations: must be a whole number from 1 to 10000, got 2.5",
         f"{path}:8: experiment.tolerance: must be a number in (0, 1), got 'x'",
         f"{path}:9: experiment.min_step: must be a positive number of seconds, got inf"]
+
+
+def test_a_sweeps_call_timeout_is_checked_and_reaches_the_instances(c_fmus, tmp_path):
+    sweep = load_sweep(sweep_file(tmp_path, c_fmus, "call_timeout = 5"))
+    assert sweep.scenario.experiment.call_timeout == 5
+    assert all(c.model.call_timeout == 5 for c in sweep.scenario.components.values())
+    path = sweep_file(tmp_path, c_fmus, "call_timeout = -1")
+    with pytest.raises(ScenarioError) as caught:
+        load_sweep(path)
+    assert caught.value.problems == [
+        f"{path}:7: experiment.call_timeout: must be a finite number of seconds > 0, got -1"]
