@@ -18,6 +18,7 @@ from orchestrator.cli.command import (
     output_dir,
 )
 from orchestrator.cli.frequency_response import band
+from orchestrator.cli.validate import add_isolate_argument, isolated_if_asked
 from orchestrator.errors import UserError
 from orchestrator.files import atomic_write
 
@@ -30,6 +31,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--input", required=True, help="its torque input (driven in the measurement, by the RIO after)")
     parser.add_argument("--output", required=True, help="its output fed back to the RIO (e.g. phi1)")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
+    add_isolate_argument(parser)
     parser.add_argument("--response", type=Path, metavar="CSV",
                         help="a frequency_response.csv to design from, instead of measuring")
     parser.add_argument("--band", default="0.5:10", help="measurement band LOW:HIGH in Hz (default 0.5:10)")
@@ -113,7 +115,7 @@ def main(args) -> int:
     from .design_loop import aimed_design, design_report
 
     _check(args)
-    scenario = load_scenario(args.scenario, parse_assignments(args.set))
+    scenario = isolated_if_asked(args, load_scenario(args.scenario, parse_assignments(args.set)))
     if args.plant not in scenario.components:
         raise UserError(f"--plant {args.plant}: no such component in {args.scenario}")
     out = output_dir(args.out)

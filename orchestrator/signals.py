@@ -7,7 +7,7 @@ KeyboardInterrupt, which the CLI turns into its one line. A second signal while 
 aborts at once (exit 1): the way out of a step that takes too long.
 
 The flag is one per process while such a section is open in the main thread: a section nested in
-it shares it (the master's inside `orchestrator run`'s, whose watchdog, orchestrator.run_guard,
+it shares it (the master's inside `orchestrator run`'s, whose watchdog, orchestrator.cli.run_guard,
 raises it at a time limit), and so does a section opened meanwhile in another thread.
 """
 

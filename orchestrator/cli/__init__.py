@@ -150,7 +150,7 @@ def entry() -> None:
     one that registered the C-level exit() guard (run_guard_exit).
     """
     gc.disable()
-    from .. import run_guard_exit
+    from . import run_guard_exit
 
     run_guard_exit.enable()  # this process ends by os._exit once an exit() guard is registered
     try:

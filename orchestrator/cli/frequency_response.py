@@ -18,6 +18,7 @@ from .command import (
     output_dir,
     print_warnings,
 )
+from .validate import add_isolate_argument, isolated_if_asked
 
 
 def band(text: str) -> tuple[float, float]:
@@ -38,6 +39,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--output", action="append", required=True, metavar="INSTANCE.VARIABLE",
                         help="a Real variable whose response is measured (repeatable)")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
+    add_isolate_argument(parser)
     parser.add_argument("--band", default="0.5:10", help="LOW:HIGH frequencies in Hz (default 0.5:10)")
     parser.add_argument("--points", type=int, default=25, help="grid points, log-spaced (default 25)")
     parser.add_argument("--amplitude", type=float, default=1.0, help="sine amplitude, in the input's unit")
@@ -76,7 +78,7 @@ def _load(args):
     from ..formats.overrides import parse_assignments
     from ..loading import load_scenario
 
-    scenario = load_scenario(args.scenario, parse_assignments(args.set))
+    scenario = isolated_if_asked(args, load_scenario(args.scenario, parse_assignments(args.set)))
     print_warnings(w for w in scenario.warnings if f"input {args.input} is not connected" not in w)
     return scenario
 

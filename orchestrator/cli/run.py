@@ -4,7 +4,7 @@ ended), and with --plot DIR/result.png. The plot and the error estimate's compan
 the plot costs more than a short run itself, the companion half a run again.
 
 The files in DIR are always one run's (cli.run_output, results.run_folder), and the run ends when
-told to, even with an FMU stuck in a call (orchestrator.run_guard): Ctrl-C and SIGTERM within a
+told to, even with an FMU stuck in a call (orchestrator.cli.run_guard): Ctrl-C and SIGTERM within a
 second, `--timeout` for the whole run and the scenario's `call_timeout` for one FMU call, each with
 one line and the rows computed so far."""
 
@@ -43,9 +43,9 @@ def add_arguments(parser) -> None:
 
 def main(args) -> int:
     from .. import master  # noqa: F401 - imported before start_up_done, as every import of the run
+    from ..memory_limits import refuse_oversized
     from ..results.run_files import FILE_NAMES, parse_formats
-    from ..run_guard import RunGuard  # noqa: F401
-    from ..run_guard_memory import refuse_oversized
+    from .run_guard import RunGuard  # noqa: F401
 
     formats = parse_formats(args.format)
     timeout = _seconds(args.timeout, "--timeout")
@@ -70,7 +70,7 @@ def main(args) -> int:
 def _run(scenario, args, output: RunOutput, timeout: float | None):
     """The run under the guard (run_guard), its files written before its instances are freed."""
     from .. import master
-    from ..run_guard import RunGuard
+    from .run_guard import RunGuard
 
     call_timeout = getattr(scenario.experiment, "call_timeout", CALL_TIMEOUT)
     guard = RunGuard(timeout, call_timeout if call_timeout and math.isfinite(call_timeout) else None, output.stuck)
@@ -94,8 +94,8 @@ def _run(scenario, args, output: RunOutput, timeout: float | None):
 def _report(result, output: RunOutput, scenario) -> int:
     """The run's lines: what was written, how it ended, what its FMUs logged."""
     from ..errors import SimulationStopped
-    from ..run_guard import TIMED_OUT, RunEnded
-    from ..run_guard_log import counts_line
+    from ..fmi.fmu_log import counts_line
+    from .run_guard import TIMED_OUT, RunEnded
 
     stop, wrote = output.stop, output.wrote(output.files)
     if stop is not None and not isinstance(stop, SimulationStopped):

@@ -148,7 +148,7 @@ class IsolatedInstance:
     @property
     def messages(self) -> deque[tuple[int, str]]:
         """What the FMU logged at Warning or worse (the last few), as the worker's instance kept it
-        (counted, where the worker's log is: run_guard_log.FmuLog)."""
+        (counted, where the worker's log is: fmu_log.FmuLog)."""
         link = self._link
         if link is not None and link.death is None:
             try:
@@ -363,7 +363,7 @@ def _log_of(recent: list, first: list | None, counts: dict | None) -> deque[tupl
     """The worker's log as the master's process keeps one: a deque, or a FmuLog with its counts."""
     if first is None or counts is None:
         return deque(recent, maxlen=20)
-    from ..run_guard_log import FmuLog
+    from .fmu_log import FmuLog
 
     log = FmuLog(recent, maxlen=20)
     log.first, log.counts = list(first), dict(counts)

@@ -166,7 +166,7 @@ class Worker:
 
     def call_messages(self) -> tuple[list, list | None, dict | None]:
         """What the instance logged at Warning or worse: the last few, and (where the log is
-        counted: run_guard_log.FmuLog) the first ones and the counts per level."""
+        counted: fmu_log.FmuLog) the first ones and the counts per level."""
         kept = getattr(self.instance, "messages", ())
         return list(kept), getattr(kept, "first", None), getattr(kept, "counts", None)
 
@@ -225,7 +225,7 @@ class Worker:
 def _count_log(instance: Any) -> None:
     """Count what the instance logs, as the master counts an instance of its own process."""
     try:
-        from ..run_guard_log import counted
+        from .fmu_log import counted
     except ImportError:  # pragma: no cover - a master without log counting
         return
     counted(instance)

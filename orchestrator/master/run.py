@@ -12,13 +12,13 @@ from functools import partial
 
 from ..errors import Interrupted, SimulationStopped, UserError
 from ..fmi import Status, new_instance
+from ..fmi.fmu_log import counted, summary
 from ..fmi.protocol import Instance
 from ..fmi.reuse import InstancePool
+from ..memory_limits import refuse_short
 from ..model.graph import algebraic_loops, stepping_order
 from ..model.scenario import Experiment, Scenario
 from ..results import EndedBy, Result
-from ..run_guard_log import counted, summary
-from ..run_guard_memory import refuse_short
 from ..signals import stop_signals_as_flag
 from . import stops
 from .algebraic_loops import LoopCallFailed, LoopNotConverged, LoopSolver, loop_solvers, with_loops
@@ -60,7 +60,7 @@ def run(scenario: Scenario, progress=None, drives: Mapping[str, Drive] | None = 
     run) while its instances are still alive, with the working directory as it was when the run
     started: rows written there survive an FMU that crashes while it is freed. `watch`, if given,
     is told how to build the rows so far (`watch.recording(build)`, build(stop) -> Result) for
-    whoever must end a run that cannot end by itself (orchestrator.run_guard)."""
+    whoever must end a run that cannot end by itself (orchestrator.cli.run_guard)."""
     drives = checked(scenario, drives)
     result, steps = _run(scenario, progress, drives, pool, branch, on_result=on_result, watch=watch)
     order = order_of(scenario)
@@ -191,7 +191,7 @@ def _instance(cleanup: ExitStack, pool: InstancePool | None, name: str, model, e
     """An instance set up for the experiment, released (or given back to `pool`) by `cleanup`."""
     if pool is None:
         instance = new_instance(name, model)
-        counted(instance)  # what it logs is counted, for a run that succeeds (run_guard_log)
+        counted(instance)  # what it logs is counted, for a run that succeeds (fmi.fmu_log)
         cleanup.callback(instance.close)
         instance.open(exp.start, exp.stop)
         return instance

@@ -44,7 +44,7 @@ class Result:
     error_estimate: dict[str, float | None] | None = None  # per Real column: estimated largest global error
     error_method: str | None = None  # how error_estimate was found (None: it was not)
     estimate_seconds: float | None = None  # the wall time of the companion run that gave it
-    fmu_log: dict[str, dict] = field(default_factory=dict)  # per instance that logged: run_guard_log.summary
+    fmu_log: dict[str, dict] = field(default_factory=dict)  # per instance that logged: fmi.fmu_log.summary
 
     def __getitem__(self, column: str) -> np.ndarray:
         if column in self.strings:

@@ -47,7 +47,7 @@ def counted(instance: Any) -> None:
     kept = getattr(instance, "messages", None)
     if not isinstance(kept, deque) or isinstance(kept, FmuLog):
         return
-    from .fmi import log_routing, log_routing3
+    from . import log_routing, log_routing3
 
     log = None
     for sinks in (log_routing._SINKS, log_routing3._SINKS):

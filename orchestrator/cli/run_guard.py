@@ -47,9 +47,9 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
 from typing import TYPE_CHECKING, Any, TypeVar
 
+from ..errors import Interrupted, OrchestratorError, SimulationStopped, one_line
+from ..signals import STOP_SIGNALS, stop_signals_as_flag
 from . import run_guard_exit
-from .errors import Interrupted, OrchestratorError, SimulationStopped, one_line
-from .signals import STOP_SIGNALS, stop_signals_as_flag
 
 if TYPE_CHECKING:
     from .run_guard_where import Where
