@@ -19,6 +19,8 @@ from pathlib import Path
 
 from ..errors import BuildError, UserError
 from ..files import atomic_write
+from ..fmi.fmu_archive import MAX_DESCRIPTION_BYTES
+from ..fmi.unpack import read_entries, read_entry
 from .blocks import BUILD_OPTIONS, Block, find_blocks
 from .bytecode import pyc_bytes, pyc_entry
 from .model_description import declare_bounds, declare_dependencies, declare_units
@@ -38,8 +40,7 @@ class BuildOutcome:
 def fmu_guid(fmu: Path) -> str | None:
     """The GUID in an FMU's modelDescription.xml; None if the file is missing or not an FMU."""
     try:
-        with zipfile.ZipFile(fmu) as archive:
-            match = GUID_ATTRIBUTE.search(archive.read("modelDescription.xml"))
+        match = GUID_ATTRIBUTE.search(read_entry(fmu, "modelDescription.xml", MAX_DESCRIPTION_BYTES))
     except (OSError, KeyError, zipfile.BadZipFile):
         return None
     return match.group()[6:-1].decode() if match else None
@@ -62,8 +63,7 @@ def _run_pythonfmu(block: Block, dest: Path) -> Path:
 def _normalise(raw: Path, target, block: Block) -> None:
     """Rewrite pythonfmu's archive: our GUID, no timestamp, declared dependencies, compiled
     bytecode of its Python files, sorted entries, fixed dates and modes, units from the descriptions."""
-    with zipfile.ZipFile(raw) as source:
-        entries = {name: source.read(name) for name in source.namelist()}
+    entries = read_entries(raw)  # within the FMU limits
     xml, found = GUID_ATTRIBUTE.subn(f'guid="{block.guid}"'.encode(), entries["modelDescription.xml"], count=1)
     if not found:
         raise BuildError(f"{raw.name}: modelDescription.xml has no guid attribute")

@@ -37,6 +37,7 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..files import private_dir, prune_cache, user_cache_root
+from ..fmi.unpack import read_entry
 from ..model.fmu import Variable
 from ..model.tables import MEAN
 from .blocks import Block, recipe
@@ -202,8 +203,7 @@ def table_fmu(path: Path, targets: Mapping[str, Sequence[Variable]] | None = Non
 def table_breakpoints(fmu: Path) -> tuple[float, ...]:
     """The breakpoints a table FMU carries; () for an FMU without them."""
     try:
-        with zipfile.ZipFile(fmu) as archive:
-            found = json.loads(archive.read(BREAKPOINTS))
+        found = json.loads(read_entry(fmu, BREAKPOINTS, MAX_TABLE_BYTES))  # within the FMU limits
     except (OSError, KeyError, ValueError, zipfile.BadZipFile):
         return ()
     return tuple(float(t) for t in found) if isinstance(found, list) else ()

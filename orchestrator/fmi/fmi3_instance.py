@@ -17,7 +17,6 @@ from collections.abc import Callable
 from functools import partial
 from typing import Any
 
-from fmpy import extract
 from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback
 
 from ..errors import FmiError, UserError
@@ -31,6 +30,7 @@ from .log_routing3 import LOG_MESSAGE, register_sink, release_sink
 from .model_description3 import element_names, refuse_unsupported
 from .status import Status
 from .teardown import unload_library
+from .unpack import extract_fmu
 from .values3 import c_array, c_values, python_values
 
 _NO_INTERMEDIATE_UPDATE = fmi3IntermediateUpdateCallback()  # NULL: the master wants no intermediate updates
@@ -85,7 +85,7 @@ class Fmi3Instance(Fmi3States):
         self.time = start
         self._unzip_dir = str(process_temporary_dir("fmu-"))  # also clears what killed runs left
         try:
-            extract(str(self.model.path), unzipdir=self._unzip_dir)
+            extract_fmu(self.model.path, self._unzip_dir)
         except (OSError, zipfile.BadZipFile) as exc:  # changed or damaged since validation read it
             raise FmiError("extract", "failed", self.name, None, f"{self.model.path}: {exc}") from None
         try:
@@ -111,8 +111,9 @@ class Fmi3Instance(Fmi3States):
             self._intermediate.callback if self._intermediate else _NO_INTERMEDIATE_UPDATE)
         # visible, loggingOn, eventModeUsed, earlyReturnAllowed, no required intermediate variables
         if not component:
+            said = [text.removeprefix(f"{self.name}: ") for _, text in self.messages]
             raise FmiError("fmi3InstantiateCoSimulation", "failed", self.name, None,
-                           "; ".join(text for _, text in self.messages))
+                           "; ".join(dict.fromkeys(said)) or "returned NULL")
         slave.component = component
         if self._intermediate is not None:
             self._intermediate.component = component

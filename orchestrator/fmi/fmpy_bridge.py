@@ -25,10 +25,10 @@ class FmpyChanged(RuntimeError):
 
 def raw_functions(slave: object) -> Mapping[str, Callable[..., Any]]:
     """The bare ctypes functions (argtypes and restype set) that fmpy loaded for `slave`."""
-    return _loaded(slave, RAW_FUNCTIONS, "FMU2Slave")
+    return loaded_functions(slave, RAW_FUNCTIONS, "FMU2Slave")
 
 
-def _loaded(slave: object, names: tuple[str, ...], kind: str) -> Mapping[str, Callable[..., Any]]:
+def loaded_functions(slave: object, names: tuple[str, ...], kind: str) -> Mapping[str, Callable[..., Any]]:
     functions = getattr(slave, "_functions", None)
     if not isinstance(functions, dict):
         functions = {}
@@ -54,4 +54,4 @@ RAW_FUNCTIONS3 = ("fmi3InstantiateCoSimulation", "fmi3FreeInstance", "fmi3EnterI
 
 def raw_functions3(slave: object) -> Mapping[str, Callable[..., Any]]:
     """The bare ctypes functions (argtypes and restype set) that fmpy loaded for an FMU3Slave."""
-    return _loaded(slave, RAW_FUNCTIONS3, "FMU3Slave")
+    return loaded_functions(slave, RAW_FUNCTIONS3, "FMU3Slave")

@@ -9,6 +9,7 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 from ..model.fmu import ModelExchangeInfo, UnitInfo, Variable
+from .unpack import FMU_LIMITS, ArchiveRefused, checked_entries, read_entry
 
 MAX_DESCRIPTION_BYTES = 64 * 2**20  # an unpacked modelDescription.xml larger than this is refused
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -32,20 +33,24 @@ def file_key(path: str | Path) -> tuple[Path, int, int]:
 
 
 def check_archive(path: Path) -> tuple[str, ...]:
-    """The archive's files under binaries/ ("platform/file"), once it is known to be an FMU."""
+    """The archive's files under binaries/ ("platform/file"), once it is known to be an FMU whose
+    names extract_fmu unpacks (backslashes read as separators, as some tools write them; nothing
+    outside the folder, no links, no name twice) and whose modelDescription.xml inflates to at most
+    MAX_DESCRIPTION_BYTES (counted as it inflates, not as the archive declares)."""
     try:
         with zipfile.ZipFile(path) as archive:
-            info = archive.getinfo("modelDescription.xml")
-            names = [name.replace("\\", "/") for name in archive.namelist()]  # some tools write Windows separators
+            names = [name for _, name in checked_entries(archive, FMU_LIMITS)]
+        if "modelDescription.xml" not in names:
+            raise KeyError("modelDescription.xml")
+        read_entry(path, "modelDescription.xml", MAX_DESCRIPTION_BYTES)
+    except ArchiveRefused as exc:
+        raise ModelFileError(f"refused: {exc}") from None
     except zipfile.BadZipFile:
         raise ModelFileError("not an FMU (not a zip archive)") from None
     except KeyError:
         raise ModelFileError("not an FMU (no modelDescription.xml in the archive)") from None
     except OSError as exc:
         raise ModelFileError(f"cannot read the file ({exc.strerror or exc})") from None
-    if info.file_size > MAX_DESCRIPTION_BYTES:
-        raise ModelFileError(f"modelDescription.xml unpacks to {info.file_size >> 20} MiB, more than "
-                             f"{MAX_DESCRIPTION_BYTES >> 20} MiB")
     return tuple(name.removeprefix("binaries/") for name in names
                  if name.startswith("binaries/") and not name.endswith("/"))
 

@@ -14,7 +14,6 @@ from functools import partial
 from typing import Any
 
 import fmpy
-from fmpy import extract
 from fmpy.fmi2 import FMU2Slave
 
 from ..errors import FmiError
@@ -26,6 +25,7 @@ from .lifecycle import InstanceLifecycle
 from .log_routing import arm_log_proxy, logging_callbacks, release_logging_callbacks
 from .status import Status, status_name
 from .teardown import free_slave
+from .unpack import extract_fmu
 
 # FMI type -> (setter, ctypes type of one value, conversion of a Python value to it)
 _SETTERS: dict[str, tuple[str, type[ctypes._SimpleCData[Any]], Callable[[Any], Any]]] = {
@@ -58,7 +58,7 @@ class FmuInstance(InstanceLifecycle):
         self.time = start
         self._unzip_dir = str(process_temporary_dir("fmu-"))  # also clears what killed runs left
         try:
-            extract(str(self.model.path), unzipdir=self._unzip_dir, include=_needed)
+            extract_fmu(self.model.path, self._unzip_dir, include=needed_member)
         except (OSError, zipfile.BadZipFile) as exc:  # changed or damaged since validation read it
             raise FmiError("extract", "failed", self.name, None, f"{self.model.path}: {exc}") from None
         try:
@@ -70,8 +70,10 @@ class FmuInstance(InstanceLifecycle):
         try:
             arm_log_proxy()
             slave.instantiate(callbacks=self._callbacks, loggingOn=True)
-        except Exception as exc:
-            raise FmiError("fmi2Instantiate", "failed", self.name, None, str(exc)) from None
+        except Exception as exc:  # fmpy's text ("Failed to instantiate model") drops the FMU's own reason
+            said = [text.removeprefix(f"{self.name}: ") for _, text in self.messages]
+            raise FmiError("fmi2Instantiate", "failed", self.name, None,
+                           "; ".join(dict.fromkeys(said)) or str(exc)) from None
         self._instantiated = True
         if keep_initial_state and self.model.can_get_set_state:
             self._initial_state = ctypes.c_void_p()
@@ -251,7 +253,7 @@ class FmuInstance(InstanceLifecycle):
         return (ctypes.c_uint * len(names))(*(self.model.variables[n].value_reference for n in names))
 
 
-def _needed(name: str) -> bool:
+def needed_member(name: str) -> bool:
     """The archive's files an instance can use: modelDescription.xml, resources/ and this platform's
     binaries. sources/, documentation/ and other platforms' binaries stay packed: in tools' FMUs
     they are most of the bytes, and unpacking them most of a short run's start."""

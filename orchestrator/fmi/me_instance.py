@@ -60,8 +60,8 @@ from ..errors import FmiError
 from ..files import process_temporary_dir
 from ..model.fmu import ModelInfo
 from .fmi3_instance import Fmi3Instance
-from .fmpy_bridge import _loaded
-from .instance import FmuInstance, _needed
+from .fmpy_bridge import loaded_functions
+from .instance import FmuInstance, needed_member
 from .lifecycle import InstanceLifecycle
 from .log_routing import arm_log_proxy
 from .log_routing3 import LOG_MESSAGE
@@ -112,8 +112,8 @@ class ModelExchange(KeptStates, InstanceLifecycle):
         self.time = start
         self._unzip_dir = str(process_temporary_dir("fmu-"))  # also clears what killed runs left
         self._slave = slave = load(self.model, self.name, self._unzip_dir, self.MODEL_CLASS,
-                                   None if self.model.fmi3 else _needed)
-        self._raw = _loaded(slave, self.CALLS.FUNCTIONS, self.MODEL_CLASS.__name__)
+                                   None if self.model.fmi3 else needed_member)
+        self._raw = loaded_functions(slave, self.CALLS.FUNCTIONS, self.MODEL_CLASS.__name__)
         self._instantiate_me(slave)
         if keep_initial_state and self.model.can_get_set_state:
             self._initial_state = ctypes.c_void_p()

@@ -22,13 +22,12 @@ from ctypes import CFUNCTYPE, c_bool, c_double, c_int, c_size_t, c_uint, c_void_
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
-from fmpy import extract
-
 from ..errors import FmiError
 from ..model.fmu import ModelInfo
 from .fmi3_instance import MAX_EVENT_ITERATIONS
 from .fmpy_bridge import RAW_FUNCTIONS3
 from .status import Status
+from .unpack import extract_fmu
 
 _TIME = CFUNCTYPE(c_int, c_void_p, c_double)  # fmi2SetTime(c, t)
 _VECTOR = CFUNCTYPE(c_int, c_void_p, c_void_p, c_size_t)  # states, derivatives, indicators, nominals
@@ -169,7 +168,7 @@ def load(model: ModelInfo, name: str, unzip_dir: str, model_class: type,
     """Unzip into unzip_dir and load the library, as the twins' open does, with fmpy's Model
     Exchange class (FMU2Model, FMU3Model)."""
     try:
-        extract(str(model.path), unzipdir=unzip_dir, include=include)
+        extract_fmu(model.path, unzip_dir, include=include)  # within the limits of every FMU unpacked
     except (OSError, zipfile.BadZipFile) as exc:  # changed or damaged since validation read it
         raise FmiError("extract", "failed", name, None, f"{model.path}: {exc}") from None
     try:

@@ -70,3 +70,28 @@ def test_a_changed_fmpy_is_refused_with_the_supported_range():
     partial._functions = {name: None for name in RAW_FUNCTIONS if name != "fmi2DoStep"}
     with pytest.raises(FmpyChanged, match="does not expose fmi2DoStep in"):
         raw_functions(partial)
+
+
+def test_the_model_exchange_calls_are_all_in_fmpys_loaded_functions(c_fmus, tmp_path):
+    """The ME instances bind fmpy's private function dict of FMU2Model / FMU3Model too."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Model
+    from fmpy.fmi3 import FMU3Model
+
+    from orchestrator.fmi.fmpy_bridge import loaded_functions
+    from orchestrator.fmi.me_model import ModelCalls2, ModelCalls3
+    from orchestrator.fmi.model_description import read_model_info
+    from tests.fixtures.paths import SHARED
+
+    cases = [(c_fmus["LinearSystemME"], FMU2Model, ModelCalls2)]
+    if (dahlquist := SHARED / "reference-fmus-3" / "Dahlquist.fmu").is_file():
+        cases.append((dahlquist, FMU3Model, ModelCalls3))
+    for fmu, model_class, calls in cases:
+        model = read_model_info(fmu)
+        unzipped = extract(str(fmu), unzipdir=str(tmp_path / fmu.stem))
+        loaded = model_class(guid=model.guid, unzipDirectory=unzipped, modelIdentifier=model.me.model_identifier,
+                             instanceName="probe")
+        try:
+            assert set(loaded_functions(loaded, calls.FUNCTIONS, model_class.__name__)) >= set(calls.FUNCTIONS)
+        finally:
+            loaded.freeLibrary()
