@@ -104,12 +104,34 @@ LEFT_PARTS = re.compile(r"\..+\.(\d+)-[^.]*\.part")  # atomic_write's temporary 
 _cleared: set[tuple[Path, str]] = set()  # (folder, pattern) already cleared by this process
 
 
-def process_temporary_dir(prefix: str) -> Path:
-    """A new private temporary folder named `<prefix><pid>-...`; what a killed process left under
-    that name is removed first (once per process)."""
+# the temporary folders named with their process id: an instance's unzipped FMU, a sweep's scratch
+# (its workers' unzipped FMUs), a Dask worker's shipped FMUs, a local Dask cluster's folder; any of
+# them a killed process left is removed by the next process that makes one of these (a run, a sweep)
+PROCESS_PREFIXES = ("fmu-", "orchestrator-sweep-", "orchestrator-shipped-", "orchestrator-dask-")
+
+
+def _left_pattern(prefix: str) -> re.Pattern:
+    return re.compile(re.escape(prefix) + r"(\d+)-.*")
+
+
+def process_temporary_dir(prefix: str, remove_at_exit: bool = False) -> Path:
+    """A new private temporary folder named `<prefix><pid>-...` (with `remove_at_exit`, removed
+    when the process exits); what a killed process (of this user, now gone) left under that name
+    or another of PROCESS_PREFIXES is removed first (once per process and folder)."""
     folder = Path(tempfile.gettempdir())
-    _clear_once(folder, re.compile(re.escape(prefix) + r"(\d+)-.*"))
-    return Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-", dir=folder))
+    for known in dict.fromkeys((prefix, *PROCESS_PREFIXES)):
+        _clear_once(folder, _left_pattern(known))
+    made = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-", dir=folder))
+    if remove_at_exit:
+        atexit.register(shutil.rmtree, made, True)
+    return made
+
+
+def remove_left_by_the_dead() -> None:
+    """Now (not once per process): every PROCESS_PREFIXES folder whose process is gone, as after
+    stopping worker processes that were killed."""
+    for known in PROCESS_PREFIXES:
+        remove_left_behind(Path(tempfile.gettempdir()), _left_pattern(known))
 
 
 def _clear_once(folder: Path, pattern: re.Pattern) -> None:

@@ -5,9 +5,11 @@ components' FMU contents, parameter values and declared order, which orders a lo
 the connections with their unit conversions; experiment; recording), the swept values, the
 metric definitions and the digest of the code that computes the record (`CODE`). A file path or
 a sweep file's layout does not enter it, so renaming a folder or reordering the grid still finds
-the finished variants. Only successful variants are kept; each entry carries a checksum of its
-own content, and an entry that is unreadable, malformed or does not match its checksum is
-recomputed, never trusted.
+the finished variants. Successful variants are kept, and the failed ones whose failure a rerun
+would repeat at a cost (the worker process died running it alone; it ran past the time limit),
+with their message, so that a resume does not run them again unless asked. Each entry carries a
+checksum of its own content, and an entry that is unreadable, malformed or does not match its
+checksum is recomputed, never trusted.
 
 `CODE` is the sweep package (metric registry, worker side, this record format) with every package
 it imports (the whole closure: tests/unit/orchestrator/sweep/test_cache_code_key.py checks it),
@@ -30,10 +32,11 @@ from typing import Any
 from ..code_digest import code_digest
 from ..files import atomic_write, sha256_file
 from ..model.scenario import Scenario
+from .executors.base import TIMED_OUT, WORKER_DIED
 
 CODE = ("orchestrator.sweep", "orchestrator.analysis", "orchestrator.master", "orchestrator.fmi",
         "orchestrator.model", "orchestrator.results", "orchestrator.files", "orchestrator.errors",
-        "orchestrator.signals", "orchestrator.code_digest")
+        "orchestrator.signals", "orchestrator.code_digest", "orchestrator.memory_limits")
 LIBRARIES = ("numpy", "fmpy")  # the signal arithmetic and the FMU calls
 
 
@@ -70,17 +73,28 @@ def _checksum(key: str, record: dict[str, Any]) -> str:
 
 
 def _well_formed(record: Any) -> bool:
-    return (isinstance(record, dict) and record.get("status") == "ok" and isinstance(record.get("message"), str)
-            and isinstance(record.get("metrics"), dict)
-            and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-                    or isinstance(v, bool) for v in record["metrics"].values()))
+    if not (isinstance(record, dict) and isinstance(record.get("message"), str)
+            and isinstance(record.get("metrics"), dict)):
+        return False
+    if record.get("status") == "failed":  # only the failures a rerun would repeat are kept
+        limit = record.get("limit")
+        return (record.get("cause") in (WORKER_DIED, TIMED_OUT) and record["metrics"] == {}
+                and (limit is None or isinstance(limit, int | float) and not isinstance(limit, bool)
+                     and math.isfinite(limit) and limit > 0))
+    return record.get("status") == "ok" and all(
+        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) or isinstance(v, bool)
+        for v in record["metrics"].values())
 
 
 class SweepCache:
-    """Finished variants under `folder` (usually OUT/.sweep-cache), keyed by `variant_key`."""
+    """Finished variants under `folder` (usually OUT/.sweep-cache), keyed by `variant_key`: those
+    that succeeded, and those whose worker process died or that ran out of time. The latter are not
+    found with `retry_failed`, nor one that ran out of time when the time `limit` (s) is now longer
+    or gone."""
 
-    def __init__(self, folder: str | Path):
+    def __init__(self, folder: str | Path, retry_failed: bool = False, limit: float | None = None):
         self.folder = Path(folder)
+        self.retry_failed, self.limit = retry_failed, limit
         self.unwritable: str | None = None  # why entries could not be stored (the sweep goes on without)
 
     def _file(self, key: str) -> Path:
@@ -93,10 +107,13 @@ class SweepCache:
             return None
         if not _well_formed(record) or record.get("checksum") != _checksum(key, record):
             return None
+        if record["status"] == "failed" and (self.retry_failed or record["cause"] == TIMED_OUT and (
+                self.limit is None or self.limit > record["limit"])):
+            return None  # asked to run again, or given more time than it had
         return {k: v for k, v in record.items() if k != "checksum"}
 
     def put(self, key: str, record: dict[str, Any]) -> None:
-        if record.get("status") != "ok" or self.unwritable:
+        if not _well_formed(record) or self.unwritable:
             return
         stored = {**record, "checksum": _checksum(key, record)}
         try:

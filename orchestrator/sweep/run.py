@@ -2,8 +2,9 @@
 
 Variants run in this process (workers=1), on a local process pool (the default: all cores) or on
 Dask (`dask` is an address or "local:N"). A variant's own failure is recorded in its row and the
-sweep goes on. Finished variants are cached as they finish, so rerunning an interrupted sweep
-computes only the missing ones.
+sweep goes on; so is a variant that kills its worker process (a crash in an FMU) or runs past the
+time limit (Isolation): only it fails. Finished variants are cached as they finish, and so are those
+two kinds of failure, so rerunning an interrupted sweep computes only the missing ones.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ class SweepSummary:
     reused: int  # variants taken from the cache of an earlier run
     path: Path | None = None  # summary.csv
     cache_problem: str | None = None  # why finished variants could not be cached, if they could not
+    reused_failed: int = 0  # of `reused`: failures cached by an earlier run (its worker died, or ran out of time)
 
     @property
     def failed(self) -> list[dict[str, Any]]:
@@ -59,41 +61,66 @@ def _csv_value(value: Any) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
+@dataclass(frozen=True)
+class Isolation:
+    """How variants are kept apart: `timeout` (s) a variant may run before its worker is killed and
+    it fails; `isolate`: with workers=1 too, in a worker process (else in this process); with
+    `retry_failed`, variants cached as failed (their worker died, or ran out of time) run again."""
+
+    timeout: float | None = None
+    isolate: bool = False
+    retry_failed: bool = False
+
+
 def run_sweep(sweep: Sweep, out_dir: str | Path, workers: int | None = None, dask: str | None = None,
-              progress: bool = True, retries: int = 2) -> SweepSummary:
+              progress: bool = True, retries: int = 2, isolation: Isolation = Isolation()) -> SweepSummary:
     """Run every variant not already in OUT/.sweep-cache, write OUT/summary.csv, return the summary.
-    A variant's own failure is recorded in its row; the sweep goes on."""
+    A variant's own failure is recorded in its row; the sweep goes on. A variant whose worker
+    process died or that ran past `isolation.timeout` is cached as failed: a rerun takes its row
+    from the cache unless `isolation.retry_failed` (or a longer time limit for one that ran out)."""
     check_stop()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)  # the CLI has checked it already; API callers need not
-    cache = SweepCache(out_dir / CACHE_FOLDER)
+    cache = SweepCache(out_dir / CACHE_FOLDER, retry_failed=isolation.retry_failed, limit=isolation.timeout)
     digests = {name: file_digest(c.fmu) for name, c in sweep.scenario.components.items()}
     keys, records, jobs = _plan(sweep, cache, digests if dask else None)
     reused, computed = len(records), len(jobs)
+    reused_failed = sum(1 for record in records.values() if record["status"] != "ok")
     if jobs and sweep.branch_steps is not None:
         jobs = _from_prefix(sweep, jobs, records, cache)
     if jobs:
-        try:
-            with _executor(workers, dask, sweep, digests, retries) as executor, \
-                    _progress(sweep.path.stem, len(jobs), progress) as bar:
-                for key, outcome in executor.map_unordered(run_variant, longest_first(jobs)):
-                    check_stop()
-                    record = failed(outcome.message) if isinstance(outcome, WorkerLost) else outcome
-                    cache.put(key, record)
-                    records[key] = record
-                    bar.update(1)
-        finally:  # instances kept by variants run in this process (workers=1)
-            from ..fmi.reuse import release_process_pool
-
-            release_process_pool()
+        _run_jobs(sweep, jobs, records, cache, _executor(workers, dask, sweep, digests, retries, isolation), progress)
     rows = [_row(sweep, variant, records[key]) for variant, key in zip(sweep.variants, keys, strict=True)]
-    summary = SweepSummary(sweep.columns, rows, computed=computed, reused=reused, cache_problem=cache.unwritable)
+    summary = SweepSummary(sweep.columns, rows, computed=computed, reused=reused, cache_problem=cache.unwritable,
+                           reused_failed=reused_failed)
     try:
         summary.path = summary.to_csv(out_dir / SUMMARY)
     except OSError as exc:  # e.g. the disk is full: the rows are in the cache, the rerun writes them
         raise OrchestratorError(f"{out_dir / SUMMARY}: cannot write: {exc.strerror or exc}; the finished variants "
                                 f"are kept in {out_dir / CACHE_FOLDER}: run the same command again") from None
     return summary
+
+
+def _run_jobs(sweep: Sweep, jobs: dict[str, VariantJob], records: dict, cache: SweepCache, executor,
+              progress: bool) -> None:
+    """Run the jobs, each record cached and kept in `records` as it comes."""
+    try:
+        with executor, _progress(sweep.path.stem, len(jobs), progress) as bar:
+            for key, outcome in executor.map_unordered(run_variant, longest_first(jobs)):
+                check_stop()
+                record = lost(outcome) if isinstance(outcome, WorkerLost) else outcome
+                cache.put(key, record)
+                records[key] = record
+                bar.update(1)
+    finally:  # instances kept by variants run in this process (workers=1)
+        from ..fmi.reuse import release_process_pool
+
+        release_process_pool()
+
+
+def lost(outcome: WorkerLost) -> dict[str, Any]:
+    """The record of a variant whose worker died or ran out of time: failed, with why (cached)."""
+    return {**failed(outcome.message), "cause": outcome.cause, "limit": outcome.limit}
 
 
 def _plan(sweep: Sweep, cache: SweepCache, shipped: dict[str, str] | None):
@@ -167,9 +194,10 @@ def _row(sweep: Sweep, variant: Variant, record: dict[str, Any]) -> dict[str, An
     return row
 
 
-def _executor(workers: int | None, dask: str | None, sweep: Sweep, digests: dict[str, str], retries: int):
+def _executor(workers: int | None, dask: str | None, sweep: Sweep, digests: dict[str, str], retries: int,
+              isolation: Isolation):
     files = {digests[name]: c.fmu for name, c in sweep.scenario.components.items()}
-    return executor_for(workers, dask, files, retries)
+    return executor_for(workers, dask, files, retries, timeout=isolation.timeout, isolate=isolation.isolate)
 
 
 def _progress(label: str, total: int, enabled: bool):

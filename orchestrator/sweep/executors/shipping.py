@@ -1,7 +1,8 @@
 """FMUs shipped to Dask workers as bytes, stored and looked up by their content digest.
 
 Each worker process keeps them in a private folder it made itself (never one found by name in a
-shared temp folder) and checks a file's bytes against its digest when storing it and again each
+shared temp folder; named with its process id, so that the folder of a worker killed outright is
+removed by the next one) and checks a file's bytes against its digest when storing it and again each
 time it is looked up, so nothing planted or edited there is ever loaded.
 """
 
@@ -11,7 +12,7 @@ import hashlib
 import shutil
 from pathlib import Path
 
-from ...files import atomic_write, sha256_file, temporary_dir
+from ...files import atomic_write, process_temporary_dir, sha256_file
 
 _folder: Path | None = None  # this worker's private store, made on first use
 
@@ -19,7 +20,7 @@ _folder: Path | None = None  # this worker's private store, made on first use
 def _store() -> Path:
     global _folder
     if _folder is None or not _folder.is_dir():
-        _folder = temporary_dir("orchestrator-shipped-")
+        _folder = process_temporary_dir("orchestrator-shipped-", remove_at_exit=True)  # a killed worker's: the next's
     return _folder
 
 
