@@ -8,6 +8,7 @@ them again, unless --retry-failed (or a longer --variant-timeout for one that ra
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -16,6 +17,7 @@ from pathlib import Path
 from ..errors import UserError
 from ..sweep import CACHE_FOLDER  # the package only: its modules load when a sweep runs
 from .command import Command, add_where_arguments, check_where, free_for_file, output_dir
+from .validate import add_isolate_argument
 
 
 def add_arguments(parser) -> None:
@@ -29,6 +31,7 @@ def add_arguments(parser) -> None:
                         help="run again the variants an earlier run recorded as failed because their worker process "
                              "died or they ran out of time (by default their rows are taken from the cache)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_isolate_argument(parser)
 
 
 def main(args) -> int:
@@ -41,6 +44,10 @@ def main(args) -> int:
     if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
         raise UserError(f"--variant-timeout {timeout:g}: expected a number of seconds > 0")
     sweep = load_sweep(args.sweep)
+    if args.isolate:  # every variant's FMUs in processes of their own
+        from ..validate.interface import with_isolation
+
+        sweep = dataclasses.replace(sweep, scenario=with_isolation(sweep.scenario))
     out = output_dir(args.out)
     free_for_file(out / "summary.csv")
     started = time.perf_counter()

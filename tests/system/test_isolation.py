@@ -113,14 +113,15 @@ def test_a_stop_signal_while_an_isolated_fmu_hangs_ends_the_run_within_a_second(
     assert rows(tmp_path / "out") == pytest.approx([0.0, 0.1, 0.2, 0.3])
 
 
-def test_in_a_local_pool_sweep_only_the_crashing_isolated_variant_fails(tmp_path, hostile):
-    hostile_scenario(tmp_path, hostile, "log_flood = 0")
+@pytest.mark.parametrize("isolate", ["scenario", "--isolate"])
+def test_in_a_local_pool_sweep_only_the_crashing_isolated_variant_fails(tmp_path, hostile, isolate):
+    hostile_scenario(tmp_path, hostile, "log_flood = 0", isolation="process" if isolate == "scenario" else None)
     (tmp_path / "sweep.toml").write_text('scenario = "hostile.toml"\n[vary]\n"plant.crash_at" = [-1.0, 0.5, -3.0, -4.0]'
                                          '\n[metrics]\nz = { kind = "mean", signal = "plant.z", window = 0.5, '
                                          "frequency = 2.0 }\n")
     done = subprocess.run([sys.executable, "-m", "orchestrator.cli", "sweep", "sweep.toml", "--out", "out",
-                           "--workers", "2", "--no-progress"], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=300)
+                           "--workers", "2", "--no-progress", *([isolate] if isolate == "--isolate" else [])],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert done.returncode == 1 and not any(text in done.stderr for text in CRASH), done.stderr
     with (tmp_path / "out" / "summary.csv").open() as table:
         found = {float(row["plant.crash_at"]): row for row in csv.DictReader(table)}
