@@ -37,7 +37,7 @@ def exact_dip() -> float:
                            options={"xatol": 1e-9}).x
 
 
-@pytest.mark.parametrize("plant", ["InertiaChain", "InertiaChain3"])  # FMI 2.0 and the same model as FMI 3.0
+@pytest.mark.parametrize("plant", ["InertiaChain", pytest.param("InertiaChain3", marks=pytest.mark.slow)])  # FMI 2, 3
 def test_frequency_response_and_design_cpg_on_a_foreign_inertia_chain(tmp_path, c_fmus, capsys, plant):
     scenario = tmp_path / "chain.toml"
     scenario.write_text(f"""

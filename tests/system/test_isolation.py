@@ -96,6 +96,7 @@ def test_isolate_runs_every_fmu_in_a_process_of_its_own(capsys, tmp_path, hostil
     assert len(rows(tmp_path / "out")) == 6
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_stop_signal_while_an_isolated_fmu_hangs_ends_the_run_within_a_second(tmp_path, hostile, signum):
     scenario = hostile_scenario(tmp_path, hostile, "hang_at = 0.3")

@@ -91,6 +91,7 @@ def test_a_variant_that_segfaults_fails_alone_and_a_resume_reuses_its_failure(ho
     assert_alone(rows(tmp_path), 0.5, DIED)
 
 
+@pytest.mark.slow
 def test_abort_and_exit_in_a_step_fail_their_variant_alone(hostile, tmp_path):
     sweep_file(tmp_path, hostile, {"h.abort_at": [-1.0, 0.2, -3.0], "h.exit_at": [-1.0, 0.4]})
     done = sweep(tmp_path, "--workers", "2")
@@ -105,6 +106,7 @@ def test_abort_and_exit_in_a_step_fail_their_variant_alone(hostile, tmp_path):
     assert len([line for line in done.stderr.splitlines() if line.startswith("failed: ")]) == 4
 
 
+@pytest.mark.slow
 def test_a_hanging_variant_is_killed_by_the_variant_timeout_and_fails_alone(hostile, tmp_path):
     sweep_file(tmp_path, hostile, {"h.hang_at": [-1.0, -2.0, -3.0, 0.3, -5.0, -6.0, -7.0, -8.0]})
     started = time.monotonic()

@@ -79,6 +79,7 @@ def test_exit_at_ends_the_process_with_status_0_in_the_step(hostile):
     assert steps(done.stdout) == pytest.approx([0.1, 0.2, 0.3]) and "done" not in done.stdout
 
 
+@pytest.mark.slow
 def test_hang_at_loops_for_ever_in_the_step(hostile):
     with pytest.raises(subprocess.TimeoutExpired) as hung:
         simulate(hostile, {"hang_at": 0.2}, timeout=5)
@@ -87,6 +88,7 @@ def test_hang_at_loops_for_ever_in_the_step(hostile):
     assert steps(out) == pytest.approx([0.1, 0.2])
 
 
+@pytest.mark.slow
 def test_hang_at_ignores_sigint_but_not_sigkill(hostile):
     child = subprocess.Popen([sys.executable, "-c", CHILD, str(hostile), repr({"hang_at": 0.0}), "0"],
                              stdout=subprocess.PIPE, text=True)
