@@ -17,7 +17,7 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from ..errors import UserError
+from ..errors import OrchestratorError, UserError
 from ..model.scenario import Scenario
 from .steady_state import SettleCriteria, SineResponse, measure_sine_response
 
@@ -103,7 +103,7 @@ def _simulate(experiment: SineExperiment, amplitude: float):
         drive = SineDrive(amplitude, frequency, ramp, start)
         result = run(scenario, drives={experiment.input: drive}, estimate=False)
         if result.stopped is not None:
-            raise RuntimeError(str(result.stopped))
+            raise result.stopped
         return result.time - start, {name: result[name] for name in experiment.outputs + experiment.means}
 
     return simulate
@@ -117,7 +117,9 @@ def run_point(job: PointJob) -> SineResponse | str:
                                      input_amplitude=job.amplitude, criteria=experiment.criteria,
                                      first_stop=experiment.first_stop(job.frequency), means=experiment.means)
     except Exception as exc:  # the point's own failure: reported in its row, the others go on
-        return f"{job.frequency:g} Hz: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+        said = str(exc).splitlines()[0] if str(exc) else ""
+        kind = "" if isinstance(exc, OrchestratorError) else f"{type(exc).__name__}: "  # ours say what they are
+        return f"{job.frequency:g} Hz: {kind}{said}"
 
 
 def measure_points(experiment: SineExperiment, points, executor) -> dict[tuple[float, float], SineResponse | str]:

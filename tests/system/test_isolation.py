@@ -148,3 +148,20 @@ def test_a_wrong_isolation_or_call_timeout_is_refused_by_line(capsys, tmp_path, 
     assert code == 2
     assert errors == [f"error: {scenario}:3: components.plant.isolation: must be 'none' or 'process', got 'thread'",
                       f"error: {scenario}:8: experiment.call_timeout: must be a finite number of seconds > 0, got 0"]
+
+
+@pytest.mark.slow  # three retries of each frequency's pool worker: ~10 s
+@pytest.mark.parametrize("isolate", [False, True])
+def test_frequency_response_on_a_crashing_fmu_fails_each_frequency_in_one_line(tmp_path, hostile, isolate):
+    """Every frequency's run crashes at 0.5 s: in a pool worker (in-process FMU) or in the FMU's own
+    process (--isolate), each frequency's failure is one line, the command ends, no traceback."""
+    scenario = hostile_scenario(tmp_path, hostile, "crash_at = 0.5", isolation=None)
+    done = subprocess.run([sys.executable, "-m", "orchestrator.cli", "frequency-response", str(scenario),
+                           "--input", "plant.u", "--output", "plant.z", "--out", str(tmp_path / "out"), "--band",
+                           "1:2", "--points", "3", "--passes", "1", "--workers", "2",
+                           *(["--isolate"] if isolate else [])], capture_output=True, text=True, timeout=300)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and not any(text in done.stderr for text in CRASH), done.stderr
+    assert len(lines) == 3 and all(line.startswith("error: no frequency could be measured: ") for line in lines)
+    said = "the FMU's process died of SIGSEGV" if isolate else "worker process died 3 times running this variant"
+    assert all(said in line for line in lines), lines

@@ -66,3 +66,22 @@ def test_run_kind_chooses_the_interface_of_an_fmu_alone(c_fmus, tmp_path, capsys
     assert main(["run", str(c_fmus["Counter"]), "--kind", "model-exchange", "--out", str(tmp_path / "no")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no <ModelExchange> element: it runs as Co-Simulation only" in err
+
+
+def test_a_sweep_over_a_model_exchange_plant_gives_the_closed_forms(c_fmus, tmp_path):
+    """LinearSystemME (x' = a x + u, u = 1, x(0) = 0) in a local-pool sweep over a, instances reused
+    from variant to variant: each variant's mean of x over its last second is the closed form's."""
+    (tmp_path / "s.toml").write_text(f'[components.plant]\nfmu = "{c_fmus["LinearSystemME"].as_posix()}"\n'
+                                     "tolerance = 1e-10\nparameters = { u = 1.0 }\n"
+                                     "[experiment]\nstop = 3.0\nstep = 0.01\n")
+    (tmp_path / "w.toml").write_text('scenario = "s.toml"\n[vary]\n"plant.a" = [-1.0, -2.0, -4.0]\n'
+                                     '[metrics]\nm = { kind = "mean", signal = "plant.y", window = 1.0, frequency = 1.0 }\n')
+    assert main(["sweep", str(tmp_path / "w.toml"), "--out", str(tmp_path / "out"), "--workers", "2",
+                 "--no-progress"]) == 0
+    with (tmp_path / "out" / "summary.csv").open(newline="") as table:
+        rows = list(csv.DictReader(table))
+    assert len(rows) == 3
+    for row in rows:
+        a = float(row["plant.a"])  # x = (1 - e^{a t}) / -a; its mean over [2, 3]
+        exact = (1.0 + (np.exp(3 * a) - np.exp(2 * a)) / -a) / -a
+        assert float(row["m"]) == pytest.approx(exact, rel=1e-4), row  # the mean of 100 samples
