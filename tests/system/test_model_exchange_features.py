@@ -75,7 +75,8 @@ def test_a_sweep_over_a_model_exchange_plant_gives_the_closed_forms(c_fmus, tmp_
                                      "tolerance = 1e-10\nparameters = { u = 1.0 }\n"
                                      "[experiment]\nstop = 3.0\nstep = 0.01\n")
     (tmp_path / "w.toml").write_text('scenario = "s.toml"\n[vary]\n"plant.a" = [-1.0, -2.0, -4.0]\n'
-                                     '[metrics]\nm = { kind = "mean", signal = "plant.y", window = 1.0, frequency = 1.0 }\n')
+                                     '[metrics]\nm = { kind = "mean", signal = "plant.y", window = 1.0, '
+                                     "frequency = 1.0 }\n")
     assert main(["sweep", str(tmp_path / "w.toml"), "--out", str(tmp_path / "out"), "--workers", "2",
                  "--no-progress"]) == 0
     with (tmp_path / "out" / "summary.csv").open(newline="") as table:
