@@ -4,8 +4,10 @@ The validator refuses a table larger than half the machine's RAM (model.scenario
 A process may be allowed far less: an address-space or data limit (`ulimit -v`, `ulimit -d`, a
 batch system's). Under such a limit the table's allocation fails with a MemoryError, after the
 FMUs were loaded, or the building of the named columns at the end does, losing every row. So
-`orchestrator run` compares the same figure (the rows kept twice: the recorder's copies, then the
-named columns) with what is left under RLIMIT_AS and RLIMIT_DATA before any FMU is loaded.
+`orchestrator run` compares what the table takes (`table_bytes`: the rows three times over, the
+recorder's, the named columns and what writing them takes, and HEADROOM for the rest of the run;
+twice was seen to fail under a limit) with what is left under RLIMIT_AS and RLIMIT_DATA before any
+FMU is loaded, and again with the real row width before the first step.
 """
 
 from __future__ import annotations
@@ -15,6 +17,13 @@ import os
 from .errors import UserError
 
 BYTES = 8  # a recorded value: a double
+COPIES = 3  # the recorder's rows, the named columns, and writing them
+HEADROOM = 64 * 2**20  # what the run allocates besides the table (buffers, the writers' chunks)
+
+
+def table_bytes(rows: int, width: int) -> int:
+    """What a recorded table of `rows` rows of `width` values takes, all told (see the docstring)."""
+    return rows * (COPIES * width + 1) * BYTES + HEADROOM
 
 
 def limit_left() -> tuple[int, str, int] | None:
@@ -59,5 +68,4 @@ def refuse_oversized(scenario) -> None:
     exp = scenario.experiment
     every = round(scenario.record_interval / exp.step) if scenario.record_interval else 1
     rows, columns = exp.n_steps // every + 1, len(scenario.recorded_columns())
-    need = rows * (2 * columns + 1) * BYTES
-    refuse_short(need, f"the recorded table ({rows:.3g} rows of {columns} variables)")
+    refuse_short(table_bytes(rows, columns), f"the recorded table ({rows:.3g} rows of {columns} variables)")

@@ -15,7 +15,7 @@ from ..fmi import Status, new_instance
 from ..fmi.fmu_log import counted, summary
 from ..fmi.protocol import Instance
 from ..fmi.reuse import InstancePool
-from ..memory_limits import refuse_short
+from ..memory_limits import refuse_short, table_bytes
 from ..model.graph import algebraic_loops, stepping_order
 from ..model.scenario import Experiment, Scenario
 from ..results import EndedBy, Result
@@ -267,7 +267,7 @@ def _fixed(scenario: Scenario, policy: Policy, history: History | None, exchange
 def _recorder(exchange: Exchange, n_steps: int, every: int) -> Recorder:
     """The run's Recorder, refused in one line where its rows and their named copy would not fit."""
     rows, width = n_steps // every + 2, len(exchange.array)
-    refuse_short(rows * (2 * width + 1) * 8, f"the recorded table ({rows:.3g} rows of {width} values, twice)")
+    refuse_short(table_bytes(rows, width), f"the recorded table ({rows:.3g} rows of {width} values)")
     try:
         return Recorder(exchange, n_steps, every)
     except MemoryError:
