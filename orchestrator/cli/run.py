@@ -14,13 +14,16 @@ import math
 import time
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import Interrupted, OrchestratorError, UserError
 from ..signals import stop_signals_as_flag
 from .command import Command, free_for_file, output_dir, print_warnings, start_up_done
 from .progress import RunProgress
-from .run_output import METADATA, PLOT, RunOutput
 from .validate import add_scenario_arguments, load
+
+if TYPE_CHECKING:
+    from .run_output import RunOutput
 
 CALL_TIMEOUT = 60.0  # s, one FMU call, where the scenario's [experiment] sets no call_timeout
 
@@ -46,6 +49,7 @@ def main(args) -> int:
     from ..memory_limits import refuse_oversized
     from ..results.run_files import FILE_NAMES, parse_formats
     from .run_guard import RunGuard  # noqa: F401
+    from .run_output import METADATA, PLOT, RunOutput  # numpy and the writers: a run's, not every command's
 
     formats = parse_formats(args.format)
     timeout = _seconds(args.timeout, "--timeout")
