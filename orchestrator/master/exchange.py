@@ -84,9 +84,24 @@ class Exchange:
                 self.value_names[dotted] = [f"{instance}.{n}" for n in instances[instance].value_names(variable)]
                 if kind == "Real":
                     self.names += self.value_names[dotted]
-        rated = _rated_outputs(instances, connections, self.slots, rate_order)
+        rate_slots = self._rate_slots(_rated_outputs(instances, connections, self.slots, rate_order), connections,
+                                      sizes)
+        self.index = {name: k for k, name in enumerate(self.names)}
+        self.buffers = {kind: TypedBuffer(kind, n) for kind, n in sizes.items() if n or kind == "Real"}
+        self.buffer = self.buffers["Real"]
+        self.array = numeric(self.buffer)
+        self.readers = self._readers(instances, wanted, rate_slots)
+        self.groups = {name: input_groups(instances[name], [c for c in connections if c.target == name], self.slots)
+                       for name in instances}  # the one plan of each instance's inputs (master.feeds)
+        self.feeds: dict[str, Call | None] = {name: held_feed(instances[name], self.groups[name], self.buffers)
+                                              for name in instances}
+
+    def _rate_slots(self, rated: dict[str, tuple[int, list[str]]], connections: tuple[Connection, ...],
+                    sizes: dict[str, int]) -> dict[str, list[tuple[int, int, list[str]]]]:
+        """Slots at the Real buffer's end for the derivatives of the `rated` outputs: instance ->
+        (order, first index, outputs); sets `rates` and `all_rated`, and grows sizes["Real"]."""
         self.rates: list[tuple[int, tuple[int, ...]]] = []
-        rate_slots: dict[str, list[tuple[int, int, list[str]]]] = {}  # instance -> (order, first index, outputs)
+        rate_slots: dict[str, list[tuple[int, int, list[str]]]] = {}
         for instance, (orders, outputs) in rated.items():
             for k in range(1, orders + 1):
                 rate_slots.setdefault(instance, []).append((k, sizes["Real"], outputs))
@@ -98,15 +113,7 @@ class Exchange:
         self.all_rated = bool(rated) and all(
             c.output in rated.get(c.source, (0, []))[1] for c in connections
             if self.slots[f"{c.source}.{c.output}"][0] == "Real" and self.counts[f"{c.source}.{c.output}"] == 1)
-        self.index = {name: k for k, name in enumerate(self.names)}
-        self.buffers = {kind: TypedBuffer(kind, n) for kind, n in sizes.items() if n or kind == "Real"}
-        self.buffer = self.buffers["Real"]
-        self.array = numeric(self.buffer)
-        self.readers = self._readers(instances, wanted, rate_slots)
-        self.groups = {name: input_groups(instances[name], [c for c in connections if c.target == name], self.slots)
-                       for name in instances}  # the one plan of each instance's inputs (master.feeds)
-        self.feeds: dict[str, Call | None] = {name: held_feed(instances[name], self.groups[name], self.buffers)
-                                              for name in instances}
+        return rate_slots
 
     def _readers(self, instances: dict[str, Instance], wanted: dict[str, dict[str, list[str]]],
                  rate_slots: dict[str, list[tuple[int, int, list[str]]]]) -> dict[str, Call]:
