@@ -66,7 +66,9 @@ def test_a_bug_in_a_sweep_variant_is_no_failed_row_but_exit_70(c_fmus, tmp_path,
     out = tmp_path / "out"
     code = cli.main(["sweep", str(tmp_path / "sweep.toml"), "--out", str(out), "--workers", "1"])
     assert_internal_error(code, capsys.readouterr().err, "AssertionError")
-    assert len(list((out / ".sweep-cache").glob("*.json"))) == 1  # the variant finished before it is kept
+    # the variants finished are kept, never the one with the bug (of 3: the third may have finished in
+    # the worker process before the bug reached the parent)
+    assert 1 <= len(list((out / ".sweep-cache").glob("*.json"))) <= 2
 
 
 def test_an_fmu_failure_stays_the_variants_row(c_fmus, tmp_path, monkeypatch):
