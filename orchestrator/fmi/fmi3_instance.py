@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import ctypes
 import os
-import zipfile
 from collections.abc import Callable
 from functools import partial
 from typing import Any
@@ -20,7 +19,6 @@ from typing import Any
 from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback
 
 from ..errors import FmiError, UserError
-from ..files import process_temporary_dir
 from ..model.fmu import ModelInfo
 from .buffers import GETTERS3, SETTERS3, kind_of
 from .fmi3_state import Fmi3States
@@ -30,7 +28,6 @@ from .log_routing3 import LOG_MESSAGE, register_sink, release_sink
 from .model_description3 import element_names, refuse_unsupported
 from .status import Status
 from .teardown import unload_library
-from .unpack import extract_fmu
 from .values3 import c_array, c_values, python_values
 
 _NO_INTERMEDIATE_UPDATE = fmi3IntermediateUpdateCallback()  # NULL: the master wants no intermediate updates
@@ -83,16 +80,7 @@ class Fmi3Instance(Fmi3States):
         instantiation is kept (where the FMU has one) for `restart`. Refuses FMUs with clocks."""
         refuse_unsupported(self.model)
         self.time = start
-        self._unzip_dir = str(process_temporary_dir("fmu-"))  # also clears what killed runs left
-        try:
-            extract_fmu(self.model.path, self._unzip_dir)
-        except (OSError, zipfile.BadZipFile) as exc:  # changed or damaged since validation read it
-            raise FmiError("extract", "failed", self.name, None, f"{self.model.path}: {exc}") from None
-        try:
-            self._slave = slave = FMU3Slave(guid=self.model.guid, unzipDirectory=self._unzip_dir,
-                                            modelIdentifier=self.model.model_identifier, instanceName=self.name)
-        except Exception as exc:  # fmpy raises bare Exceptions when the binary does not load
-            raise FmiError("load", "failed", self.name, None, str(exc)) from None
+        slave = self._unzip_and_load(FMU3Slave)
         self._raw = raw_functions3(slave)
         if names := intermediate_inputs(self.model):
             self._intermediate = IntermediateInputs(names, self._references(names), self._raw["fmi3SetFloat64"])

@@ -8,7 +8,6 @@ master's per-step path it hands out prebound bare ctypes calls (`reader`, `write
 from __future__ import annotations
 
 import ctypes
-import zipfile
 from collections.abc import Callable
 from functools import partial
 from typing import Any
@@ -17,7 +16,6 @@ import fmpy
 from fmpy.fmi2 import FMU2Slave
 
 from ..errors import FmiError
-from ..files import process_temporary_dir
 from ..model.fmu import ModelInfo
 from .buffers import GETTERS, KIND_OF, SETTERS
 from .fmpy_bridge import raw_functions
@@ -25,7 +23,6 @@ from .lifecycle import InstanceLifecycle
 from .log_routing import arm_log_proxy, logging_callbacks, release_logging_callbacks
 from .status import Status, status_name
 from .teardown import free_slave
-from .unpack import extract_fmu
 
 # FMI type -> (setter, ctypes type of one value, conversion of a Python value to it)
 _SETTERS: dict[str, tuple[str, type[ctypes._SimpleCData[Any]], Callable[[Any], Any]]] = {
@@ -56,16 +53,7 @@ class FmuInstance(InstanceLifecycle):
         With `keep_initial_state`, the FMU state right after instantiation is kept (where the FMU
         has one) for `restart`."""
         self.time = start
-        self._unzip_dir = str(process_temporary_dir("fmu-"))  # also clears what killed runs left
-        try:
-            extract_fmu(self.model.path, self._unzip_dir, include=needed_member)
-        except (OSError, zipfile.BadZipFile) as exc:  # changed or damaged since validation read it
-            raise FmiError("extract", "failed", self.name, None, f"{self.model.path}: {exc}") from None
-        try:
-            self._slave = slave = FMU2Slave(guid=self.model.guid, unzipDirectory=self._unzip_dir,
-                                            modelIdentifier=self.model.model_identifier, instanceName=self.name)
-        except Exception as exc:  # fmpy raises bare Exceptions when the binary does not load
-            raise FmiError("load", "failed", self.name, None, str(exc)) from None
+        slave = self._unzip_and_load(FMU2Slave, include=needed_member)
         self._raw = raw_functions(slave)
         try:
             arm_log_proxy()

@@ -6,14 +6,17 @@ from __future__ import annotations
 
 import ctypes
 import shutil
+import zipfile
 from collections import deque
 from collections.abc import Callable, Mapping
 from typing import Any
 
 from ..errors import FmiError
+from ..files import process_temporary_dir
 from ..model.fmu import ModelInfo
 from .status import Status
 from .teardown import release_python_guard, unload_library
+from .unpack import extract_fmu
 
 
 class InstanceLifecycle:
@@ -103,3 +106,20 @@ class InstanceLifecycle:
         def read() -> int:
             return 0 if self._initializing else call()
         return read
+
+    def _unzip_and_load(self, model_class: type, include: Callable[[str], bool] | None = None) -> Any:
+        """Unzip the FMU (within the unpacking limits) into a fresh private folder and load its
+        library with fmpy's `model_class` (FMU2Slave, FMU3Slave, FMU2Model, FMU3Model): the loaded
+        object, also kept as the instance's slave. One-line FmiErrors for an archive changed or
+        damaged since validation read it, and for a library that does not load."""
+        self._unzip_dir = str(process_temporary_dir("fmu-"))  # also clears what killed runs left
+        try:
+            extract_fmu(self.model.path, self._unzip_dir, include=include)
+        except (OSError, zipfile.BadZipFile) as exc:
+            raise FmiError("extract", "failed", self.name, None, f"{self.model.path}: {exc}") from None
+        try:
+            self._slave = model_class(guid=self.model.guid, unzipDirectory=self._unzip_dir,
+                                      modelIdentifier=self.model.model_identifier, instanceName=self.name)
+        except Exception as exc:  # fmpy raises bare Exceptions when the binary does not load
+            raise FmiError("load", "failed", self.name, None, str(exc)) from None
+        return self._slave

@@ -57,7 +57,6 @@ from fmpy.fmi2 import FMU2Model
 from fmpy.fmi3 import FMU3Model
 
 from ..errors import FmiError
-from ..files import process_temporary_dir
 from ..model.fmu import ModelInfo
 from .fmi3_instance import Fmi3Instance
 from .fmpy_bridge import loaded_functions
@@ -66,7 +65,7 @@ from .lifecycle import InstanceLifecycle
 from .log_routing import arm_log_proxy
 from .log_routing3 import LOG_MESSAGE
 from .me_integrator import Continuous, Reason
-from .me_model import Book, InputPolynomials, KeptStates, ModelCalls2, ModelCalls3, load, watched_writer
+from .me_model import Book, InputPolynomials, KeptStates, ModelCalls2, ModelCalls3, watched_writer
 from .model_description3 import refuse_unsupported
 from .protocol import Instance
 from .status import Status
@@ -110,9 +109,7 @@ class ModelExchange(KeptStates, InstanceLifecycle):
         if self.model.fmi3:
             refuse_unsupported(self.model)
         self.time = start
-        self._unzip_dir = str(process_temporary_dir("fmu-"))  # also clears what killed runs left
-        self._slave = slave = load(self.model, self.name, self._unzip_dir, self.MODEL_CLASS,
-                                   None if self.model.fmi3 else needed_member)
+        slave = self._unzip_and_load(self.MODEL_CLASS, None if self.model.fmi3 else needed_member)
         self._raw = loaded_functions(slave, self.CALLS.FUNCTIONS, self.MODEL_CLASS.__name__)
         self._instantiate_me(slave)
         if keep_initial_state and self.model.can_get_set_state:

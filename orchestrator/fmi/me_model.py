@@ -15,7 +15,6 @@ import ctypes
 import dataclasses
 import json
 import struct
-import zipfile
 from collections import deque
 from collections.abc import Callable
 from ctypes import CFUNCTYPE, c_bool, c_double, c_int, c_size_t, c_uint, c_void_p
@@ -23,11 +22,9 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from ..errors import FmiError
-from ..model.fmu import ModelInfo
 from .fmi3_instance import MAX_EVENT_ITERATIONS
 from .fmpy_bridge import RAW_FUNCTIONS3
 from .status import Status
-from .unpack import extract_fmu
 
 _TIME = CFUNCTYPE(c_int, c_void_p, c_double)  # fmi2SetTime(c, t)
 _VECTOR = CFUNCTYPE(c_int, c_void_p, c_void_p, c_size_t)  # states, derivatives, indicators, nominals
@@ -161,21 +158,6 @@ ModelCalls2.FUNCTIONS = tuple(f"fmi2{name}" for name in (
 ModelCalls3.FUNCTIONS = tuple(name for name in RAW_FUNCTIONS3 if name not in {
     "fmi3InstantiateCoSimulation", "fmi3DoStep", "fmi3EnterStepMode"}) + tuple(ModelCalls3.NAMES.values()) + (
     "fmi3InstantiateModelExchange",)
-
-
-def load(model: ModelInfo, name: str, unzip_dir: str, model_class: type,
-         include: Callable[[str], bool] | None) -> Any:
-    """Unzip into unzip_dir and load the library, as the twins' open does, with fmpy's Model
-    Exchange class (FMU2Model, FMU3Model)."""
-    try:
-        extract_fmu(model.path, unzip_dir, include=include)  # within the limits of every FMU unpacked
-    except (OSError, zipfile.BadZipFile) as exc:  # changed or damaged since validation read it
-        raise FmiError("extract", "failed", name, None, f"{model.path}: {exc}") from None
-    try:
-        return model_class(guid=model.guid, unzipDirectory=unzip_dir, modelIdentifier=model.model_identifier,
-                           instanceName=name)
-    except Exception as exc:  # fmpy raises bare Exceptions when the binary does not load
-        raise FmiError("load", "failed", name, None, str(exc)) from None
 
 
 class _Polynomial:
